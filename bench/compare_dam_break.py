@@ -209,22 +209,24 @@ def child_bandwidth():
             lambda: k.cell_properties(phi, solver._alpha_s, solver._rho_solid, RHO_WATER, RHO_AIR, MU_WATER, MU_AIR,
                                       MU_WATER, out[0], out[1], mu.copy()))
     level = solver._pressure.levels[0]
-    wx, wy, wz = level.weights
+    wx, wy, wz = level.weights  # the V-cycle's (single precision)
     cells_fine = float(np.prod(level.shape))
     colours = np.array((0, 1, 0, 1), dtype=np.int64)
     kd = np.empty(level.shape)
+    d_pad = solver._pressure._d_pad  # the CG's operator: float64 d and weights
+    cycle_bytes, cg_bytes = level.p_pad.itemsize, d_pad.itemsize
     measure_cells = [
-        ("pressure smoother, 2 sweeps pipelined (p in/out, f, 3 weights)", 6,
+        ("pressure smoother, 2 sweeps pipelined (p in/out, f, 3 weights)", 6 * cycle_bytes,
          lambda: pk.smooth_pipelined(level.p_pad, level.f, wx, wy, wz, colours)),
-        ("pressure smoother, 1 colour pass (p in/out, f, 3 weights)", 6,
+        ("pressure smoother, 1 colour pass (p in/out, f, 3 weights)", 6 * cycle_bytes,
          lambda: pk.SERIAL.smooth_colour(level.p_pad, level.f, wx, wy, wz, 0)),
-        ("pressure K d and <d, K d> (d, 3 weights in, Kd out)", 5,
-         lambda: pk.SERIAL.neg_laplacian_dot(level.p_pad, wx, wy, wz, kd)),
+        ("pressure K d and <d, K d> (d, 3 weights in, Kd out)", 5 * cg_bytes,
+         lambda: pk.SERIAL.neg_laplacian_dot(d_pad, *level.exact_weights, kd)),
     ]
-    for name, moved, call in measure_cells:
+    for name, moved_bytes, call in measure_cells:
         call()
         seconds = _best_s(call)
-        rows.append((name, moved * 8, seconds, moved * 8 * cells_fine / seconds))
+        rows.append((name, moved_bytes, seconds, moved_bytes * cells_fine / seconds))
     return {"stream": stream, "kernels": rows}
 
 

@@ -202,7 +202,48 @@ def _dot_interior(r, z_pad):
     return dot
 
 
+def _face_weights(beta, fx, fy, fz, out):
+    """out = beta * fx[i] fy[j] fz[k] on every face: the flux-form weight w_f = beta_f A_f / d_f
+    as one product of 1-D factors (the face area's two widths and 1/d_f, zero at walls)."""
+    nx, ny, nz = out.shape
+    for i in prange(nx):
+        for j in range(ny):
+            a = fx[i] * fy[j]
+            for k in range(nz):
+                out[i, j, k] = beta[i, j, k] * (a * fz[k])
+
+
+def _coarsen_faces(beta, first_x, end_x, block_y, block_z, scale_x, scale_y, scale_z, coarse):
+    """coarse[I, J, K] = scale_x[I] scale_y[J] scale_z[K] * sum of beta over the fine faces that
+    make up coarse face (I, J, K): x-indices first_x[I] .. end_x[I]-1, and the y and z indices
+    j, k with block_y[j] == J, block_z[k] == K (-1: a fine face that is in no coarse face, the
+    inner faces of a block along the faces' normal)."""
+    ncx, ncy, ncz = coarse.shape
+    ny = beta.shape[1]
+    nz = beta.shape[2]
+    for ic in prange(ncx):
+        plane = coarse[ic]
+        for jc in range(ncy):
+            for kc in range(ncz):
+                plane[jc, kc] = 0.0
+        for i in range(first_x[ic], end_x[ic]):
+            for j in range(ny):
+                jc = block_y[j]
+                if jc < 0:
+                    continue
+                for k in range(nz):
+                    kc = block_z[k]
+                    if kc >= 0:
+                        plane[jc, kc] += beta[i, j, k]
+        for jc in range(ncy):
+            s = scale_x[ic] * scale_y[jc]
+            for kc in range(ncz):
+                plane[jc, kc] *= s * scale_z[kc]
+
+
 _KERNELS = (
+    "face_weights",
+    "coarsen_faces",
     "neg_laplacian_dot",
     "residual",
     "smooth_colour",

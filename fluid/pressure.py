@@ -42,6 +42,14 @@ Choices and why:
   restriction, so the coarse correction P K_c^-1 P^T is symmetric.
 * Smoother: red-black Gauss-Seidel, pre-smoothing red then black, post-smoothing black then
   red, so the V-cycle is a symmetric positive definite operator, as CG requires.
+* Precision: the V-cycle runs in float32 on every level but the coarsest (float64, its LU),
+  the CG in float64 (residual, operator, iterates).  The preconditioner then differs from a
+  float64 V-cycle by rounding (~1e-7 relative), which CG absorbs: on the wavy surface at 128^3
+  the iteration count (8) and the final residual are unchanged and p agrees to 7e-14.
+  Measured on the shared machine: the solve 17-20 % faster; the smoother itself gains little
+  (it is bound by its instruction count, not by bandwidth), the level arrays halve.
+* Set-up per beta field: face weights and the coarse betas in one numba pass each
+  (``face_weights``, ``coarsen_faces``); it was numpy (moveaxis, reduceat), 3.5x slower.
 * All-wall/periodic domains: K is singular with the constants as null space; the mean is
   projected out of rhs, of every preconditioned residual and of the result, and the
   coarsest LU grounds one unknown.
@@ -74,6 +82,12 @@ _MAX_COARSE_ASPECT = 1.5
 # Under a cut into slabs, levels of at most this many cells are gathered whole onto every rank:
 # smoothing them in place would cost a halo exchange per colour pass for a few cells per rank.
 _GATHER_CELLS = 16**3
+# The V-cycle (the preconditioner) smooths in single precision: a preconditioner only needs to
+# approximate K^-1, and float32 halves the bytes its passes move.  The CG's residual, operator
+# and iterates stay float64, so the solution meets rel_tol as before (iteration counts
+# unchanged, measured), and the coarsest level, solved directly, stays float64: a grid that is
+# its own coarsest level is solved exactly in one iteration.
+_CYCLE_DTYPE = np.float32
 
 
 class PressureNotConverged(RuntimeError):
@@ -170,7 +184,8 @@ class _Level:
     ``widths_m`` are the whole level's; ``x_range`` = (first, end) the x-cells this block
     holds (the whole axis unless the level is cut into slabs, then ``halo`` is given)."""
 
-    def __init__(self, widths_m, side_kinds, x_range=None, halo=None):
+    def __init__(self, widths_m, side_kinds, x_range=None, halo=None, dtype=np.float64):
+        self.dtype = dtype  # of p_pad, f and the weights
         full = tuple(np.asarray(w, dtype=np.float64) for w in widths_m)
         self.global_shape = tuple(len(w) for w in full)
         self.x_range = (0, self.global_shape[0]) if x_range is None else tuple(x_range)
@@ -183,9 +198,10 @@ class _Level:
         self.holds_x_plus = end == self.global_shape[0]
         periodic = [a for a in range(3) if side_kinds[a][0] == "periodic"]
         self.ghosts = _GhostFiller(periodic, halo)
-        self.p_pad = np.zeros(tuple(n + 2 for n in self.shape))
-        self.f = np.zeros(self.shape)
-        self.weights = [None, None, None]
+        self.p_pad = np.zeros(tuple(n + 2 for n in self.shape), dtype=dtype)
+        self.f = np.zeros(self.shape, dtype=dtype)
+        self.weights = [None, None, None]  # of the V-cycle
+        self.exact_weights = None  # float64, of the CG's operator (finest level only)
         self.blocks = None  # fine-to-coarse index map per axis (this block's), set by the hierarchy
         self.coarsened = None  # which axes the next level coarsens
         self.start_x = None  # first fine x-plane of each coarse x-plane, and nx at the end
@@ -197,49 +213,71 @@ class _Level:
         """Red-black colours follow the global cell index (i + j + k) % 2."""
         return self.x_range[0] % 2
 
-    def set_beta(self, betas):
+    def set_beta(self, betas, keep_exact=False):
         """Face weights w_f = beta_f A_f / d_f: A_f the face area, d_f the distance between
-        the centres it joins (half the cell width at an open face); wall faces 0."""
+        the centres it joins (half the cell width at an open face); wall faces 0.  Computed in
+        float64 and kept in _CYCLE_DTYPE for the V-cycle; `keep_exact` also keeps the float64
+        ones (the CG's operator)."""
         self.betas = betas
+        if self.weights[0] is None:
+            self.weights = [np.empty(b.shape, dtype=self.dtype) for b in betas]
+        if keep_exact and self.exact_weights is None:
+            same = self.dtype == np.float64
+            self.exact_weights = self.weights if same else [np.empty(b.shape) for b in betas]
         for axis in range(3):
-            widths = self.widths_m[axis]
             minus, plus = self.side_kinds[axis]
             if axis == 0:
                 distance = self._x_distance
                 wall_minus = minus == "wall" and self.holds_x_minus
                 wall_plus = plus == "wall" and self.holds_x_plus
             else:
-                distance = _centre_distances(widths, minus, plus)
+                distance = _centre_distances(self.widths_m[axis], minus, plus)
                 wall_minus, wall_plus = minus == "wall", plus == "wall"
-            across = [self.widths_m[a] for a in range(3) if a != axis]
-            area = np.multiply.outer(across[0], across[1])
-            w = np.moveaxis(betas[axis], axis, 0) * (area[None] / distance[:, None, None])
+            factors = list(self.widths_m)  # the face area's two widths ...
+            factors[axis] = 1.0 / distance  # ... and 1/d_f, zero at walls
             if wall_minus:
-                w[0] = 0.0
+                factors[axis][0] = 0.0
             if wall_plus:
-                w[len(widths)] = 0.0
-            self.weights[axis] = np.ascontiguousarray(np.moveaxis(w, 0, axis))
+                factors[axis][-1] = 0.0
+            if keep_exact:
+                self.kernels.face_weights(betas[axis], *factors, self.exact_weights[axis])
+                if self.exact_weights is not self.weights:
+                    self.weights[axis][...] = self.exact_weights[axis]
+            else:
+                self.kernels.face_weights(betas[axis], *factors, self.weights[axis])
 
 
-def _coarsen_beta(beta, axis, blocks):
+def _coarsen_beta(beta, axis, blocks, kernel_set):
     """Coarse face beta for the faces normal to ``axis``: the arithmetic mean of the
     (equal-area) fine faces that make up the coarse face. ``blocks[a]`` maps fine to coarse
     indices along axis a, or is None where a is not coarsened. ``beta`` has length n+1
     along ``axis``; on a periodic axis coarse entries 0 and n come from fine entries 0 and
     n, which are equal."""
-    b = beta
+    x_first = x_end = None
+    maps, scales = [], []
     for a in range(3):
-        if blocks[a] is None:
-            continue
-        starts = np.flatnonzero(np.diff(blocks[a], prepend=-1))
-        if a == axis:
-            b = np.take(b, np.append(starts, b.shape[a] - 1), axis=a)
+        n = beta.shape[a]
+        if blocks[a] is None:  # kept: coarse index = fine index
+            block, scale = np.arange(n), np.ones(n)
         else:
-            counts = np.diff(np.append(starts, len(blocks[a])))
-            shape = [1, 1, 1]
-            shape[a] = len(counts)
-            b = np.add.reduceat(b, starts, axis=a) / counts.reshape(shape)
-    return np.ascontiguousarray(b)
+            starts = np.flatnonzero(np.diff(blocks[a], prepend=-1))
+            if a == axis:  # the faces at block boundaries, and the last face
+                kept = np.append(starts, n - 1)
+                block = np.full(n, -1)
+                block[kept] = np.arange(kept.size)
+                scale = np.ones(kept.size)
+            else:  # the mean over each block's faces
+                block = np.asarray(blocks[a])
+                scale = 1.0 / np.diff(np.append(starts, n))
+        if a == 0:
+            kept_x = np.flatnonzero(block >= 0)
+            x_first = kept_x if blocks[0] is None or axis == 0 else starts
+            x_end = x_first + 1 if blocks[0] is None or axis == 0 else np.append(starts[1:], n)
+        maps.append(np.ascontiguousarray(block, dtype=np.int64))
+        scales.append(scale)
+    coarse = np.empty((x_first.size, scales[1].size, scales[2].size))
+    kernel_set.coarsen_faces(beta, x_first, x_end, maps[1], maps[2], *scales, coarse)
+    return coarse
 
 
 def _assemble_matrix(level):
@@ -380,6 +418,7 @@ class PressureSolver:
         self.kernels = self.levels[0].kernels  # for the CG's fine-grid vector operations
         self._d_pad = np.zeros(tuple(n + 2 for n in self.shape))
         self._kd = np.zeros(self.shape)
+        self._r = np.zeros(self.shape)
 
     def _build_hierarchy(self):
         """The levels, finest first.  The coarsening is decided on the whole grid, the same for
@@ -390,9 +429,10 @@ class PressureSolver:
         rank, so the iteration count does not depend on the rank count."""
         widths, plans = multigrid_plan(self.global_shape, self.spacing_m)
         n_levels = len(widths)
+        dtypes = [_CYCLE_DTYPE] * (n_levels - 1) + [np.float64]  # the coarsest is solved directly
         if self.comm is None:
             self.n_cut_levels = n_levels  # one rank: nothing is ever gathered
-            levels = [_Level(w, self.side_kinds) for w in widths]
+            levels = [_Level(w, self.side_kinds, dtype=d) for w, d in zip(widths, dtypes)]
             for level, (blocks, coarsened) in zip(levels, plans):
                 self._set_plan(level, blocks, coarsened)
             self._cycle_levels = levels
@@ -409,12 +449,12 @@ class PressureSolver:
         for depth in range(n_levels):
             if depth < max(n_cut, 1):
                 starts = cut_starts[depth]
-                level = _Level(widths[depth], self.side_kinds, (starts[rank], starts[rank + 1]), halo)
+                level = _Level(widths[depth], self.side_kinds, (starts[rank], starts[rank + 1]), halo, dtypes[depth])
                 levels.append(level)
                 if depth < n_cut:
                     cycle.append(level)
             if depth >= n_cut:
-                cycle.append(_Level(widths[depth], self.side_kinds))
+                cycle.append(_Level(widths[depth], self.side_kinds, dtype=dtypes[depth]))
                 if depth > 0:
                     levels.append(cycle[-1])
         for level, (blocks, coarsened) in zip(cycle, plans):
@@ -422,7 +462,7 @@ class PressureSolver:
         self._cycle_levels = cycle
         starts = cut_starts[n_cut]
         piece_shape = (starts[rank + 1] - starts[rank],) + tuple(len(w) for w in widths[n_cut][1:])
-        self._gathered_piece = (starts[rank], starts[rank + 1], np.zeros(piece_shape))
+        self._gathered_piece = (starts[rank], starts[rank + 1], np.zeros(piece_shape, dtype=dtypes[n_cut]))
         return levels
 
     @staticmethod
@@ -461,13 +501,13 @@ class PressureSolver:
     # ---- set-up for one beta field ----
 
     def _set_coefficients(self, betas):
-        self.levels[0].set_beta(betas)
+        self.levels[0].set_beta(betas, keep_exact=True)
         cycle = self._cycle_levels
         if cycle[0] is not self.levels[0]:  # the V-cycle runs whole from the finest level
             cycle[0].set_beta([self._gather_whole(b, x_faces=(a == 0)) for a, b in enumerate(betas)])
         for depth, (fine, coarse) in enumerate(zip(cycle[:-1], cycle[1:])):
             maps = [block if c else None for block, c in zip(fine.blocks, fine.coarsened)]
-            coarse_betas = [_coarsen_beta(fine.betas[a], a, maps) for a in range(3)]
+            coarse_betas = [_coarsen_beta(fine.betas[a], a, maps, fine.kernels) for a in range(3)]
             if depth + 1 == self.n_cut_levels:  # this rank's piece of the first whole level
                 coarse_betas = [self._gather_whole(b, x_faces=(a == 0)) for a, b in enumerate(coarse_betas)]
             coarse.set_beta(coarse_betas)
@@ -493,7 +533,7 @@ class PressureSolver:
                 k.smooth_colour(level.p_pad, level.f, wx, wy, wz, colour ^ level.colour_shift)
 
     def _coarse_solve(self, level):
-        f = level.f.ravel()
+        f = level.f.ravel().astype(np.float64)
         interior = level.p_pad[1:-1, 1:-1, 1:-1]
         if self.singular:
             x = np.zeros_like(f)
@@ -528,10 +568,11 @@ class PressureSolver:
         k.prolong_add(coarse_pad, level.p_pad, *level.blocks)
         self._smooth(level, sweeps, (1, 0))
 
-    def _precondition(self):
-        """z = M r, M one symmetric V-cycle: reads r from the finest level's ``f`` and
-        leaves z in its ``p_pad``."""
+    def _precondition(self, r):
+        """z = M r, M one symmetric V-cycle: r (float64) goes into the finest level's ``f``
+        (in _CYCLE_DTYPE) and z is left in its ``p_pad``."""
         finest = self.levels[0]
+        finest.f[...] = r
         if self.n_cut_levels == 0:
             # Too few cells to cut the V-cycle's finest level: every rank runs it whole.
             first, end, _ = self._gathered_piece
@@ -548,7 +589,7 @@ class PressureSolver:
         """out = K d; returns <d, K d> (d given padded, ghosts filled here)."""
         finest = self.levels[0]
         finest.ghosts.fill(d_pad)
-        wx, wy, wz = finest.weights
+        wx, wy, wz = finest.exact_weights
         return self._sum(self.kernels.neg_laplacian_dot(d_pad, wx, wy, wz, out))
 
     # ---- the solve ----
@@ -573,9 +614,8 @@ class PressureSolver:
         self._set_coefficients(betas)
 
         # Preconditioned CG (e.g. Saad, Iterative Methods for Sparse Linear Systems, 2003,
-        # alg. 9.1) on K p = b with K = -A, b = -rhs. The residual r lives in the finest
-        # level's f and the preconditioned residual z in its p_pad, so the V-cycle reads
-        # and writes them in place.
+        # alg. 9.1) on K p = b with K = -A, b = -rhs. The preconditioned residual z lives in
+        # the finest level's p_pad, where the V-cycle leaves it.
         k = self.kernels
         finest = self.levels[0]
         # The weights are in flux form (K = -volume * A), so the right-hand side carries the
@@ -586,7 +626,7 @@ class PressureSolver:
         b_norm = float(np.sqrt(self._sum(float(np.vdot(b, b)))))
         if b_norm == 0.0:
             return np.zeros(self.shape), PressureSolveInfo(iterations=0, relative_residual=0.0)
-        r = finest.f
+        r = self._r
         d_pad = self._d_pad
         d_pad.fill(0.0)
         if p_initial is None:
@@ -596,14 +636,14 @@ class PressureSolver:
             x = p_initial.copy()
             d_pad[1:-1, 1:-1, 1:-1] = x
             finest.ghosts.fill(d_pad)
-            k.residual(d_pad, b, *finest.weights, r)
+            k.residual(d_pad, b, *finest.exact_weights, r)
             if self.singular:
                 self._remove_mean(r)
         relative = float(np.sqrt(self._sum(float(np.vdot(r, r))))) / b_norm
         iterations = 0
         if relative > self.rel_tol:
             z_pad = finest.p_pad
-            self._precondition()
+            self._precondition(r)
             rz = self._sum(k.dot_interior(r, z_pad))
             d_pad[...] = z_pad
             while True:
@@ -618,7 +658,7 @@ class PressureSolver:
                     break
                 if iterations >= self.max_iterations:
                     raise PressureNotConverged(relative, iterations, self.rel_tol)
-                self._precondition()
+                self._precondition(r)
                 rz_new = self._sum(k.dot_interior(r, z_pad))
                 k.cg_direction(z_pad, d_pad, rz_new / rz)
                 rz = rz_new

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from fluid import _pressure_kernels as kernels
+from fluid import pressure
 from fluid.pressure import PressureNotConverged, PressureSolveInfo, PressureSolver
 
 RHO_SOLID = 2650.0
@@ -188,6 +189,46 @@ def test_transfer_kernels_match_numpy_twins(compiled, shape, coarsened):
     lhs = np.vdot(kernels.restrict_sum_numpy(f, blocks), c)
     rhs = np.vdot(f, kernels.prolong_numpy(c, blocks))
     assert lhs == pytest.approx(rhs, rel=1e-12)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize("coarsened", [(True, True, True), (True, False, True), (False, True, False)])
+@BUILDS
+def test_coarse_face_beta_is_the_mean_of_its_fine_faces(compiled, axis, coarsened):
+    """Coarse beta on the faces normal to `axis`: along the normal the faces at block boundaries
+    are kept, across it the fine faces of each block are averaged (module doc of
+    fluid/pressure.py).  Expected values by explicit loops over the blocks."""
+    shape = (5, 6, 7)
+    rng = np.random.default_rng(5)
+    face_shape = tuple(n + (a == axis) for a, n in enumerate(shape))
+    beta = rng.uniform(0.001, 1.0, face_shape)
+    blocks = [pair_blocks(n, c) if c else None for n, c in zip(shape, coarsened)]
+    per_axis = []  # for each axis, the list of fine index groups, one per coarse index
+    for a, n in enumerate(face_shape):
+        if blocks[a] is None:
+            per_axis.append([[i] for i in range(n)])
+        elif a == axis:  # faces at the start of each block, and the last face
+            starts = np.flatnonzero(np.diff(blocks[a], prepend=-1)).tolist()
+            per_axis.append([[i] for i in starts + [n - 1]])
+        else:
+            per_axis.append([np.flatnonzero(blocks[a] == b).tolist() for b in range(blocks[a][-1] + 1)])
+    expected = np.empty(tuple(len(g) for g in per_axis))
+    for index in np.ndindex(expected.shape):
+        groups = [per_axis[a][index[a]] for a in range(3)]
+        expected[index] = beta[np.ix_(*groups)].mean()
+    got = pressure._coarsen_beta(beta, axis, blocks, compiled)
+    np.testing.assert_allclose(got, expected, rtol=1e-14)
+
+
+@BUILDS
+def test_face_weight_kernel_is_beta_times_area_over_distance(compiled):
+    rng = np.random.default_rng(9)
+    beta = rng.uniform(0.001, 1.0, (6, 4, 5))
+    fx, fy, fz = (rng.uniform(0.5, 2.0, n) for n in beta.shape)
+    out = np.empty(beta.shape, dtype=np.float32)
+    compiled.face_weights(beta, fx, fy, fz, out)
+    expected = beta * fx[:, None, None] * fy[None, :, None] * fz[None, None, :]
+    np.testing.assert_allclose(out, expected, rtol=2e-7)  # one rounding to float32 (6e-8) and three products
 
 
 @BUILDS
