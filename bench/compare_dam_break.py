@@ -209,17 +209,17 @@ def child_bandwidth():
             lambda: k.cell_properties(phi, solver._alpha_s, solver._rho_solid, RHO_WATER, RHO_AIR, MU_WATER, MU_AIR,
                                       MU_WATER, out[0], out[1], mu.copy()))
     level = solver._pressure.levels[0]
-    wx, wy, wz = level.weights  # the V-cycle's (single precision)
     cells_fine = float(np.prod(level.shape))
     colours = np.array((0, 1, 0, 1), dtype=np.int64)
     kd = np.empty(level.shape)
     d_pad = solver._pressure._d_pad  # the CG's operator: float64 d and weights
     cycle_bytes, cg_bytes = level.p_pad.itemsize, d_pad.itemsize
+    planes = (level.p_pad, level.f_plane, *level.weight_planes, level.diagonal)
     measure_cells = [
-        ("pressure smoother, 2 sweeps pipelined (p in/out, f, 3 weights)", 6 * cycle_bytes,
-         lambda: pk.smooth_pipelined(level.p_pad, level.f, wx, wy, wz, colours)),
-        ("pressure smoother, 1 colour pass (p in/out, f, 3 weights)", 6 * cycle_bytes,
-         lambda: pk.SERIAL.smooth_colour(level.p_pad, level.f, wx, wy, wz, 0)),
+        ("pressure smoother, 2 sweeps pipelined (p in/out, f, 3 weights, diagonal)", 7 * cycle_bytes,
+         lambda: pk.smooth_pipelined(*planes, colours)),
+        ("pressure smoother, 1 colour pass (p in/out, f, 3 weights, diagonal)", 7 * cycle_bytes,
+         lambda: pk.SERIAL.smooth_colour(*planes, 0)),
         ("pressure K d and <d, K d> (d, 3 weights in, Kd out)", 5 * cg_bytes,
          lambda: pk.SERIAL.neg_laplacian_dot(d_pad, *level.exact_weights, kd)),
     ]

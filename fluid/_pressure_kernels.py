@@ -67,7 +67,7 @@ def _residual(p_pad, f, wx, wy, wz, out):
                 out[i, j, k] = f[i, j, k] - _k_row(p_pad, wx, wy, wz, i, j, k)
 
 
-def _smooth_colour(p_pad, f, wx, wy, wz, colour):
+def _smooth_colour(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour):
     """One Gauss-Seidel pass over the cells with (i + j + k) % 2 == colour, in place.
 
     p_c <- (sum_f w_f p_nb(f) + f_c) / sum_f w_f, i.e. row c of K p = f solved for p_c.
@@ -77,39 +77,64 @@ def _smooth_colour(p_pad, f, wx, wy, wz, colour):
     other through a ghost filled before the pass: the pass is then a Jacobi step on
     that colour, which is still self-adjoint in the K inner product, so the symmetric
     sweep order (red, black, ..., black, red) keeps the V-cycle an SPD preconditioner.
+
+    The arrays are in the plane layout (``plane_layout``), which lets the sums run as
+    SIMD loops over whole x-planes.
     """
-    nx = f.shape[0]
+    nx = f_plane.shape[0]
     for i in prange(nx):
-        _smooth_plane(p_pad, f, wx, wy, wz, colour, i)
+        row = np.empty((p_pad.shape[1] - 2) * p_pad.shape[2], dtype=p_pad.dtype)
+        _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour, i, row)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _plane_sum_x_y(out, f, w_xp, p_xp, w_xm, p_xm, w_yp, p_yp):
+    """out = f + the x+, x- and y+ terms, over a whole plane (a loop LLVM vectorises: one
+    store stream and seven loads; more streams and it gives up on its overlap checks)."""
+    for m in range(out.size):
+        out[m] = f[m] + w_xp[m] * p_xp[m] + w_xm[m] * p_xm[m] + w_yp[m] * p_yp[m]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _plane_sum_y_z(out, w_ym, p_ym, w_zp, p_zp, w_zm, p_zm, diagonal):
+    """out = (out + the y-, z+ and z- terms) / diagonal, over a whole plane; error_model numpy:
+    no zero check in the division, which would keep the loop scalar (ghost columns hold 1)."""
+    for m in range(out.size):
+        out[m] = (out[m] + w_ym[m] * p_ym[m] + w_zp[m] * p_zp[m] + w_zm[m] * p_zm[m]) / diagonal[m]
 
 
 @numba.njit(cache=True, inline="always")
-def _smooth_plane(p_pad, f, wx, wy, wz, colour, i):
-    """The cells of x-plane i with (i + j + k) % 2 == colour: the body of _smooth_colour."""
-    ny, nz = f.shape[1], f.shape[2]
+def _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour, i, row):
+    """The cells of x-plane i with (i + j + k) % 2 == colour: the body of _smooth_colour.
+
+    The update of every cell of the plane (both colours, and the ghost columns, whose values
+    are dropped) is summed in `row` by two vectorised loops over the plane's flat index
+    c = (j + 1) S + k + 1 (S = nz + 2) from row j = 0 to ny - 1; then only this colour's cells
+    are written back.  The terms are added in the order of the one-cell formula (x+, x-, y+,
+    y-, z+, z-) and divided by the same sum of weights, so the result is bit for bit what a
+    loop over the colour's cells gives (smooth_colour_numpy)."""
+    ny = p_pad.shape[1] - 2
+    s = p_pad.shape[2]
+    n = ny * s
+    plane = (ny + 2) * s
+    pc = p_pad[i + 1].reshape(plane)
+    wy = wy_plane[i].reshape(plane)
+    wz = wz_plane[i].reshape(plane)
+    _plane_sum_x_y(row, f_plane[i].reshape(plane)[s:s + n],
+                   wx_plane[i + 1].reshape(plane)[s:s + n], p_pad[i + 2].reshape(plane)[s:s + n],
+                   wx_plane[i].reshape(plane)[s:s + n], p_pad[i].reshape(plane)[s:s + n],
+                   wy[2 * s:2 * s + n], pc[2 * s:2 * s + n])
+    _plane_sum_y_z(row, wy[s:s + n], pc[:n], wz[s + 1:s + 1 + n], pc[s + 1:s + 1 + n], wz[s:s + n],
+                   pc[s - 1:s - 1 + n], diagonal[i].reshape(plane)[s:s + n])
+    nz = s - 2
     for j in range(ny):
-        k0 = (colour + i + j) % 2
-        for k in range(k0, nz, 2):
-            w_xp = wx[i + 1, j, k]
-            w_xm = wx[i, j, k]
-            w_yp = wy[i, j + 1, k]
-            w_ym = wy[i, j, k]
-            w_zp = wz[i, j, k + 1]
-            w_zm = wz[i, j, k]
-            acc = (
-                f[i, j, k]
-                + w_xp * p_pad[i + 2, j + 1, k + 1]
-                + w_xm * p_pad[i, j + 1, k + 1]
-                + w_yp * p_pad[i + 1, j + 2, k + 1]
-                + w_ym * p_pad[i + 1, j, k + 1]
-                + w_zp * p_pad[i + 1, j + 1, k + 2]
-                + w_zm * p_pad[i + 1, j + 1, k]
-            )
-            p_pad[i + 1, j + 1, k + 1] = acc / (w_xp + w_xm + w_yp + w_ym + w_zp + w_zm)
+        first = j * s + 1  # cell (j, 0) in row's index (= c - S)
+        for k in range((colour + i + j) % 2, nz, 2):
+            pc[first + s + k] = row[first + k]
 
 
 @numba.njit(cache=True)
-def smooth_pipelined(p_pad, f, wx, wy, wz, colours):
+def smooth_pipelined(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colours):
     """The colour passes colours[0], colours[1], ... (alternating) in ONE pass over the
     x-planes, bit for bit what the separate _smooth_colour passes give when the ghosts stay
     fixed between them (no periodic seam and no halo exchange to refresh).
@@ -120,13 +145,53 @@ def smooth_pipelined(p_pad, f, wx, wy, wz, colours):
     yet pass q+1 (plane p-1 gets it later in this step, p and p+1 in later steps), exactly
     as after the separate passes.  The planes in flight (a few per pass) stay in cache, so
     a V-cycle smoothing reads the fine arrays once instead of once per colour pass."""
-    nx = f.shape[0]
+    nx = f_plane.shape[0]
     stages = len(colours)
+    row = np.empty((p_pad.shape[1] - 2) * p_pad.shape[2], dtype=p_pad.dtype)
     for t in range(nx + stages - 1):
         for q in range(stages):
             plane = t - q
             if 0 <= plane < nx:
-                _smooth_plane(p_pad, f, wx, wy, wz, colours[q], plane)
+                _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colours[q], plane, row)
+
+
+def _diagonal(wx_plane, wy_plane, wz_plane, diagonal):
+    """diagonal = sum of the six face weights of each cell (in the smoother's order), 1 in the
+    ghost columns and rows (plane layout)."""
+    nx = diagonal.shape[0]
+    ny = diagonal.shape[1] - 2
+    nz = diagonal.shape[2] - 2
+    for i in prange(nx):
+        for j in range(ny + 2):
+            for k in range(nz + 2):
+                if 1 <= j <= ny and 1 <= k <= nz:
+                    diagonal[i, j, k] = (wx_plane[i + 1, j, k] + wx_plane[i, j, k] + wy_plane[i, j + 1, k]
+                                         + wy_plane[i, j, k] + wz_plane[i, j, k + 1] + wz_plane[i, j, k])
+                else:
+                    diagonal[i, j, k] = 1.0
+
+
+def plane_layout(f, wx, wy, wz):
+    """The smoother's arrays from f (nx, ny, nz) and the face weights wx (nx+1, ny, nz),
+    wy (nx, ny+1, nz), wz (nx, ny, nz+1): each x-plane padded to (ny+2, nz+2) like p_pad's, so
+    that cell (i, j, k) and its faces share one flat index c = (j+1)(nz+2) + k+1 of a plane:
+    f_plane[i, j+1, k+1] = f; wx_plane[i, j+1, k+1] = the x-face below cell i; wy_plane and
+    wz_plane hold a cell's y- and z- faces at its own index and its + faces at the next cell's
+    (the last + face in the ghost row/column).  Zeros elsewhere; also returns the diagonal.
+    (The solver's levels hold their arrays this way and see the plain ones as views.)"""
+    nx, ny, nz = f.shape
+    dtype = np.result_type(f, wx)
+    f_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
+    wx_plane = np.zeros((nx + 1, ny + 2, nz + 2), dtype=dtype)
+    wy_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
+    wz_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
+    f_plane[:, 1:-1, 1:-1] = f
+    wx_plane[:, 1:-1, 1:-1] = wx
+    wy_plane[:, 1:, 1:-1] = wy
+    wz_plane[:, 1:-1, 1:] = wz
+    diagonal = np.empty_like(f_plane)
+    SERIAL.diagonal(wx_plane, wy_plane, wz_plane, diagonal)
+    return f_plane, wx_plane, wy_plane, wz_plane, diagonal
 
 
 def _residual_restrict(p_pad, f, wx, wy, wz, coarse, start_x, block_y, block_z):
@@ -242,6 +307,7 @@ def _coarsen_faces(beta, first_x, end_x, block_y, block_z, scale_x, scale_y, sca
 
 
 _KERNELS = (
+    "diagonal",
     "face_weights",
     "coarsen_faces",
     "neg_laplacian_dot",

@@ -48,6 +48,10 @@ Choices and why:
   the iteration count (8) and the final residual are unchanged and p agrees to 7e-14.
   Measured on the shared machine: the solve 17-20 % faster; the smoother itself gains little
   (it is bound by its instruction count, not by bandwidth), the level arrays halve.
+* Smoother storage: each level keeps f, the face weights and the diagonal padded per x-plane
+  like p_pad (``plane_layout``), so that a colour pass sums every cell of a plane in two loops
+  LLVM vectorises and then writes back its colour; bit for bit the one-cell formula.  On
+  128^3 in float32 two pipelined sweeps went from 42.8 to 26.3 ms (shared machine, best of 7).
 * Set-up per beta field: face weights and the coarse betas in one numba pass each
   (``face_weights``, ``coarsen_faces``); it was numpy (moveaxis, reduceat), 3.5x slower.
 * All-wall/periodic domains: K is singular with the constants as null space; the mean is
@@ -198,9 +202,17 @@ class _Level:
         self.holds_x_plus = end == self.global_shape[0]
         periodic = [a for a in range(3) if side_kinds[a][0] == "periodic"]
         self.ghosts = _GhostFiller(periodic, halo)
-        self.p_pad = np.zeros(tuple(n + 2 for n in self.shape), dtype=dtype)
-        self.f = np.zeros(self.shape, dtype=dtype)
-        self.weights = [None, None, None]  # of the V-cycle
+        nx, ny, nz = self.shape
+        self.p_pad = np.zeros((nx + 2, ny + 2, nz + 2), dtype=dtype)
+        # f, the face weights and the diagonal in the smoother's plane layout
+        # (_pressure_kernels.plane_layout); `f` and `weights` are the plain arrays, as views.
+        self.f_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
+        self.f = self.f_plane[:, 1:-1, 1:-1]
+        self.weight_planes = [np.zeros((nx + 1, ny + 2, nz + 2), dtype=dtype),
+                              np.zeros((nx, ny + 2, nz + 2), dtype=dtype), np.zeros((nx, ny + 2, nz + 2), dtype=dtype)]
+        self.weights = [self.weight_planes[0][:, 1:-1, 1:-1], self.weight_planes[1][:, 1:, 1:-1],
+                        self.weight_planes[2][:, 1:-1, 1:]]  # of the V-cycle
+        self.diagonal = np.ones((nx, ny + 2, nz + 2), dtype=dtype)
         self.exact_weights = None  # float64, of the CG's operator (finest level only)
         self.blocks = None  # fine-to-coarse index map per axis (this block's), set by the hierarchy
         self.coarsened = None  # which axes the next level coarsens
@@ -219,8 +231,6 @@ class _Level:
         float64 and kept in _CYCLE_DTYPE for the V-cycle; `keep_exact` also keeps the float64
         ones (the CG's operator)."""
         self.betas = betas
-        if self.weights[0] is None:
-            self.weights = [np.empty(b.shape, dtype=self.dtype) for b in betas]
         if keep_exact and self.exact_weights is None:
             same = self.dtype == np.float64
             self.exact_weights = self.weights if same else [np.empty(b.shape) for b in betas]
@@ -245,6 +255,7 @@ class _Level:
                     self.weights[axis][...] = self.exact_weights[axis]
             else:
                 self.kernels.face_weights(betas[axis], *factors, self.weights[axis])
+        self.kernels.diagonal(*self.weight_planes, self.diagonal)
 
 
 def _coarsen_beta(beta, axis, blocks, kernel_set):
@@ -522,15 +533,15 @@ class PressureSolver:
 
     def _smooth(self, level, sweeps, order):
         k = level.kernels
-        wx, wy, wz = level.weights
+        arrays = (level.p_pad, level.f_plane, *level.weight_planes, level.diagonal)
         if not k.parallel and level.ghosts.static:
             colours = [colour ^ level.colour_shift for colour in order] * sweeps
-            kernels.smooth_pipelined(level.p_pad, level.f, wx, wy, wz, np.array(colours, dtype=np.int64))
+            kernels.smooth_pipelined(*arrays, np.array(colours, dtype=np.int64))
             return
         for _ in range(sweeps):
             for colour in order:
                 level.ghosts.fill(level.p_pad)
-                k.smooth_colour(level.p_pad, level.f, wx, wy, wz, colour ^ level.colour_shift)
+                k.smooth_colour(*arrays, colour ^ level.colour_shift)
 
     def _coarse_solve(self, level):
         f = level.f.ravel().astype(np.float64)

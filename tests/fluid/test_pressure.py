@@ -105,8 +105,9 @@ def test_kernels_pinned_on_the_seeded_block(small_block):
     out = np.empty(f.shape)
     assert kernels.SERIAL.neg_laplacian_dot(p_pad, wx, wy, wz, out) == pytest.approx(1110.8105756745376, rel=1e-12)
     assert out.sum() == pytest.approx(9.543089958548492, rel=1e-12)
-    kernels.SERIAL.smooth_colour(p_pad, f, wx, wy, wz, 0)
-    kernels.SERIAL.smooth_colour(p_pad, f, wx, wy, wz, 1)
+    planes = kernels.plane_layout(f, wx, wy, wz)
+    kernels.SERIAL.smooth_colour(p_pad, *planes, 0)
+    kernels.SERIAL.smooth_colour(p_pad, *planes, 1)
     assert p_pad[1:-1, 1:-1, 1:-1].sum() == pytest.approx(10.417818842802765, rel=1e-12)
 
 
@@ -125,8 +126,9 @@ def test_smoother_kernel_matches_numpy_twin(small_block, compiled, colour):
     expected = p_pad.copy()
     kernels.smooth_colour_numpy(expected, f, wx, wy, wz, colour)
     got = p_pad.copy()
-    compiled.smooth_colour(got, f, wx, wy, wz, colour)
-    np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
+    compiled.smooth_colour(got, *kernels.plane_layout(f, wx, wy, wz), colour)
+    # The kernel adds the terms in the numpy twin's order and divides by the same sum: bit for bit.
+    assert np.array_equal(got, expected)
     # Cells of the other colour and the ghosts are untouched.
     changed = got != p_pad
     assert changed.sum() > 0
@@ -137,7 +139,7 @@ def test_smoother_kernel_matches_numpy_twin(small_block, compiled, colour):
 def test_smoother_pass_solves_its_rows(small_block):
     """After a pass, the updated rows of K p = f hold exactly (Gauss-Seidel definition)."""
     p_pad, f, wx, wy, wz = small_block
-    kernels.SERIAL.smooth_colour(p_pad, f, wx, wy, wz, 0)
+    kernels.SERIAL.smooth_colour(p_pad, *kernels.plane_layout(f, wx, wy, wz), 0)
     residual = f - kernels.neg_laplacian_numpy(p_pad, wx, wy, wz)
     i, j, k = np.meshgrid(*[np.arange(n) for n in f.shape], indexing="ij")
     red = (i + j + k) % 2 == 0

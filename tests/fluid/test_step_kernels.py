@@ -174,9 +174,10 @@ def test_pipelined_smoother_equals_separate_colour_passes(shape, sweeps, order):
     f = rng.normal(size=shape)
     nx, ny, nz = shape
     wx, wy, wz = (rng.uniform(0.1, 1000.0, size=s) for s in ((nx + 1, ny, nz), (nx, ny + 1, nz), (nx, ny, nz + 1)))
+    planes = pressure_kernels.plane_layout(f, wx, wy, wz)
     expected = p_pad.copy()
     for colour in order * sweeps:
-        pressure_kernels.SERIAL.smooth_colour(expected, f, wx, wy, wz, colour)
+        pressure_kernels.SERIAL.smooth_colour(expected, *planes, colour)
     got = p_pad.copy()
-    pressure_kernels.smooth_pipelined(got, f, wx, wy, wz, np.array(order * sweeps, dtype=np.int64))
+    pressure_kernels.smooth_pipelined(got, *planes, np.array(order * sweeps, dtype=np.int64))
     assert np.array_equal(got, expected)
