@@ -194,27 +194,64 @@ def plane_layout(f, wx, wy, wz):
     return f_plane, wx_plane, wy_plane, wz_plane, diagonal
 
 
-def _residual_restrict(p_pad, f, wx, wy, wz, coarse, start_x, block_y, block_z):
+def _residual_restrict(p_pad, f_plane, wx_plane, wy_plane, wz_plane, coarse, start_x, block_y, block_z):
     """coarse = sum of the residual f - K p over the fine cells of each coarse cell (the
     residual itself is never stored).
 
     Coarse cell ic covers fine x-planes start_x[ic] .. start_x[ic+1]-1; fine row j and
     column k belong to coarse block_y[j], block_z[k]. The block sum is P^T for the
     piecewise-constant prolongation P, so the coarse correction P K_c^-1 P^T is symmetric.
-    Fine cells are visited in memory order (one coarse x-plane per thread).
+    The residual of each fine plane is summed in vectorised plane loops (plane layout, as in
+    the smoother; the terms in _k_row's order), then added into its coarse cells; one coarse
+    x-plane per thread.
     """
     ncx, ncy, ncz = coarse.shape
-    ny = f.shape[1]
-    nz = f.shape[2]
+    ny = p_pad.shape[1] - 2
+    s = p_pad.shape[2]
+    nz = s - 2
+    n = ny * s
+    plane = (ny + 2) * s
     for ic in prange(ncx):
+        row = np.empty(n, dtype=p_pad.dtype)
         for jc in range(ncy):
             for kc in range(ncz):
                 coarse[ic, jc, kc] = 0.0
         for i in range(start_x[ic], start_x[ic + 1]):
+            pc = p_pad[i + 1].reshape(plane)
+            wy = wy_plane[i].reshape(plane)
+            wz = wz_plane[i].reshape(plane)
+            _plane_flux_x(row, wx_plane[i + 1].reshape(plane)[s:s + n], pc[s:s + n],
+                          p_pad[i + 2].reshape(plane)[s:s + n], wx_plane[i].reshape(plane)[s:s + n],
+                          p_pad[i].reshape(plane)[s:s + n])
+            _plane_flux_add(row, wy[2 * s:2 * s + n], pc[s:s + n], pc[2 * s:2 * s + n], wy[s:s + n], pc[:n])
+            _plane_residual(row, f_plane[i].reshape(plane)[s:s + n], wz[s + 1:s + 1 + n], pc[s:s + n],
+                            pc[s + 1:s + 1 + n], wz[s:s + n], pc[s - 1:s - 1 + n])
             for j in range(ny):
                 jc = block_y[j]
+                first = j * s + 1
                 for k in range(nz):
-                    coarse[ic, jc, block_z[k]] += f[i, j, k] - _k_row(p_pad, wx, wy, wz, i, j, k)
+                    coarse[ic, jc, block_z[k]] += row[first + k]
+
+
+@numba.njit(cache=True)
+def _plane_flux_x(out, w_xp, p_c, p_xp, w_xm, p_xm):
+    """out = the x+ and x- terms of K p over a plane (vectorised loop, like _plane_sum_x_y)."""
+    for m in range(out.size):
+        out[m] = w_xp[m] * (p_c[m] - p_xp[m]) + w_xm[m] * (p_c[m] - p_xm[m])
+
+
+@numba.njit(cache=True)
+def _plane_flux_add(out, w_yp, p_c, p_yp, w_ym, p_ym):
+    """out += the y+ and y- terms of K p over a plane."""
+    for m in range(out.size):
+        out[m] = out[m] + w_yp[m] * (p_c[m] - p_yp[m]) + w_ym[m] * (p_c[m] - p_ym[m])
+
+
+@numba.njit(cache=True)
+def _plane_residual(out, f, w_zp, p_c, p_zp, w_zm, p_zm):
+    """out = f - (out + the z+ and z- terms of K p) over a plane."""
+    for m in range(out.size):
+        out[m] = f[m] - (out[m] + w_zp[m] * (p_c[m] - p_zp[m]) + w_zm[m] * (p_c[m] - p_zm[m]))
 
 
 def _prolong_add(coarse_pad, fine_pad, block_x, block_y, block_z):

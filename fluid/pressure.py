@@ -561,7 +561,6 @@ class PressureSolver:
             self._coarse_solve(level)
             return
         k = level.kernels
-        wx, wy, wz = level.weights
         sweeps = self.smoothing_sweeps if depth == 0 else self.coarse_smoothing_sweeps
         level.p_pad.fill(0.0)
         self._smooth(level, sweeps, (0, 1))
@@ -570,10 +569,12 @@ class PressureSolver:
         gathers = depth + 1 == self.n_cut_levels
         if gathers:
             first, end, piece = self._gathered_piece
-            k.residual_restrict(level.p_pad, level.f, wx, wy, wz, piece, level.start_x, *level.blocks[1:])
+            k.residual_restrict(level.p_pad, level.f_plane, *level.weight_planes, piece, level.start_x,
+                                *level.blocks[1:])
             coarse.f[...] = self._gather_whole(piece)
         else:
-            k.residual_restrict(level.p_pad, level.f, wx, wy, wz, coarse.f, level.start_x, *level.blocks[1:])
+            k.residual_restrict(level.p_pad, level.f_plane, *level.weight_planes, coarse.f, level.start_x,
+                                *level.blocks[1:])
         self._v_cycle(depth + 1)
         coarse_pad = coarse.p_pad[first:end + 2] if gathers else coarse.p_pad
         k.prolong_add(coarse_pad, level.p_pad, *level.blocks)

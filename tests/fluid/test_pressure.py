@@ -175,7 +175,8 @@ def test_transfer_kernels_match_numpy_twins(compiled, shape, coarsened):
     coarse_shape = tuple(int(b[-1]) + 1 for b in blocks)
     start_x = np.append(np.flatnonzero(np.diff(blocks[0], prepend=-1)), nx)
     coarse = np.empty(coarse_shape)
-    compiled.residual_restrict(p_pad, f, wx, wy, wz, coarse, start_x, blocks[1], blocks[2])
+    f_plane, *weight_planes, _ = kernels.plane_layout(f, wx, wy, wz)
+    compiled.residual_restrict(p_pad, f_plane, *weight_planes, coarse, start_x, blocks[1], blocks[2])
     residual = f - kernels.neg_laplacian_numpy(p_pad, wx, wy, wz)
     np.testing.assert_allclose(coarse, kernels.restrict_sum_numpy(residual, blocks), rtol=1e-12, atol=1e-12)
     # Independent check of the twin itself: a triple block sums three cells.
