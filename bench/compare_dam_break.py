@@ -211,8 +211,8 @@ def child_bandwidth():
     level = solver._pressure.levels[0]
     cells_fine = float(np.prod(level.shape))
     colours = np.array((0, 1, 0, 1), dtype=np.int64)
-    kd = np.empty(level.shape)
     d_pad = solver._pressure._d_pad  # the CG's operator: float64 d and weights
+    kd_pad = np.zeros(d_pad.shape)
     cycle_bytes, cg_bytes = level.p_pad.itemsize, d_pad.itemsize
     planes = (level.p_pad, level.f_plane, *level.weight_planes, level.diagonal)
     measure_cells = [
@@ -221,7 +221,7 @@ def child_bandwidth():
         ("pressure smoother, 1 colour pass (p in/out, f, 3 weights, diagonal)", 7 * cycle_bytes,
          lambda: pk.SERIAL.smooth_colour(*planes, 0)),
         ("pressure K d and <d, K d> (d, 3 weights in, Kd out)", 5 * cg_bytes,
-         lambda: pk.SERIAL.neg_laplacian_dot(d_pad, *level.exact_weights, kd)),
+         lambda: pk.SERIAL.neg_laplacian_dot(d_pad, *level.exact_weight_planes, kd_pad)),
     ]
     for name, moved_bytes, call in measure_cells:
         call()

@@ -13,16 +13,19 @@ import numba
 
 class KernelSet:
     """The functions ``namespace['_' + name]`` for ``name`` in ``names``, compiled one way
-    (serial or threaded), as attributes ``name``."""
+    (serial or threaded), as attributes ``name``.  Those in ``reassociating`` may add their
+    float sums in any order (fastmath 'reassoc'), which lets LLVM vectorise a reduction (a dot
+    product) that it must otherwise add one term after the other; the sums change at round-off."""
 
-    def __init__(self, namespace, names, parallel):
+    def __init__(self, namespace, names, parallel, reassociating=()):
         self.parallel = parallel
         suffix = "_parallel" if parallel else "_serial"
         for name in names:
             function = namespace["_" + name]
             build = types.FunctionType(function.__code__, function.__globals__, function.__name__ + suffix)
             build.__qualname__ = function.__qualname__ + suffix
-            setattr(self, name, numba.njit(parallel=parallel, cache=True)(build))
+            fastmath = {"reassoc"} if name in reassociating else False
+            setattr(self, name, numba.njit(parallel=parallel, cache=True, fastmath=fastmath)(build))
 
 
 def threaded():

@@ -45,17 +45,41 @@ def _k_row(p_pad, wx, wy, wz, i, j, k):
     )
 
 
-def _neg_laplacian_dot(d_pad, wx, wy, wz, out):
-    """out = K d on the interior cells (ghosts of d_pad filled); returns <d, K d>."""
-    nx, ny, nz = out.shape
+def _neg_laplacian_dot(d_pad, wx_plane, wy_plane, wz_plane, kd_pad):
+    """kd_pad = K d on the interior cells and 0 on its ghosts (ghosts of d_pad filled, weights
+    in the plane layout); returns <d, K d>.  Each x-plane in vectorised plane loops, the terms
+    in _k_row's order."""
+    nx = d_pad.shape[0] - 2
+    ny = d_pad.shape[1] - 2
+    s = d_pad.shape[2]
+    n = ny * s
+    plane = (ny + 2) * s
     dot = 0.0
     for i in prange(nx):
-        for j in range(ny):
-            for k in range(nz):
-                value = _k_row(d_pad, wx, wy, wz, i, j, k)
-                out[i, j, k] = value
-                dot += value * d_pad[i + 1, j + 1, k + 1]
+        pc = d_pad[i + 1].reshape(plane)
+        wy = wy_plane[i].reshape(plane)
+        wz = wz_plane[i].reshape(plane)
+        out = kd_pad[i + 1].reshape(plane)[s:s + n]
+        _plane_flux_x(out, wx_plane[i + 1].reshape(plane)[s:s + n], pc[s:s + n],
+                      d_pad[i + 2].reshape(plane)[s:s + n], wx_plane[i].reshape(plane)[s:s + n],
+                      d_pad[i].reshape(plane)[s:s + n])
+        _plane_flux_add(out, wy[2 * s:2 * s + n], pc[s:s + n], pc[2 * s:2 * s + n], wy[s:s + n], pc[:n])
+        _plane_flux_add(out, wz[s + 1:s + 1 + n], pc[s:s + n], pc[s + 1:s + 1 + n], wz[s:s + n],
+                        pc[s - 1:s - 1 + n])
+        for j in range(ny):  # the ghost columns the plane loops wrote
+            out[j * s] = 0.0
+            out[j * s + s - 1] = 0.0
+        dot += _flat_dot(out, pc[s:s + n])
     return dot
+
+
+@numba.njit(cache=True, fastmath={"reassoc"})
+def _flat_dot(a, b):
+    """<a, b> of two 1-D arrays, summed in any order (so that LLVM vectorises it)."""
+    total = 0.0
+    for m in range(a.size):
+        total += a[m] * b[m]
+    return total
 
 
 def _residual(p_pad, f, wx, wy, wz, out):
@@ -268,39 +292,33 @@ def _prolong_add(coarse_pad, fine_pad, block_x, block_y, block_z):
                 fine_pad[i + 1, j + 1, k + 1] += coarse_pad[ic, jc, block_z[k] + 1]
 
 
-def _cg_update(x, r, d_pad, kd, alpha):
-    """x += alpha d, r -= alpha K d; returns <r, r> of the updated residual."""
-    nx, ny, nz = x.shape
+def _cg_update(x_pad, r_pad, d_pad, kd_pad, alpha):
+    """x += alpha d, r -= alpha K d over the whole padded arrays (r and K d are 0 on the ghosts,
+    x's ghosts are never read); returns <r, r> of the updated residual."""
+    x, r = x_pad.reshape(x_pad.size), r_pad.reshape(r_pad.size)
+    d, kd = d_pad.reshape(d_pad.size), kd_pad.reshape(kd_pad.size)
     rr = 0.0
-    for i in prange(nx):
-        for j in range(ny):
-            for k in range(nz):
-                x[i, j, k] += alpha * d_pad[i + 1, j + 1, k + 1]
-                value = r[i, j, k] - alpha * kd[i, j, k]
-                r[i, j, k] = value
-                rr += value * value
+    for m in prange(x.size):
+        x[m] += alpha * d[m]
+        value = r[m] - alpha * kd[m]
+        r[m] = value
+        rr += value * value
     return rr
 
 
 def _cg_direction(z_pad, d_pad, beta):
-    """d = z + beta d on the interiors (ghosts untouched)."""
-    nx = d_pad.shape[0] - 2
-    ny = d_pad.shape[1] - 2
-    nz = d_pad.shape[2] - 2
-    for i in prange(nx):
-        for j in range(ny):
-            for k in range(nz):
-                d_pad[i + 1, j + 1, k + 1] = z_pad[i + 1, j + 1, k + 1] + beta * d_pad[i + 1, j + 1, k + 1]
+    """d = z + beta d over the whole padded arrays (d's ghosts are refilled before K d)."""
+    z, d = z_pad.reshape(z_pad.size), d_pad.reshape(d_pad.size)
+    for m in prange(d.size):
+        d[m] = z[m] + beta * d[m]
 
 
-def _dot_interior(r, z_pad):
-    """<r, z> with z given padded."""
-    nx, ny, nz = r.shape
+def _dot_interior(r_pad, z_pad):
+    """<r, z> over the interior cells: r is 0 on its ghosts, so over the whole padded arrays."""
+    r, z = r_pad.reshape(r_pad.size), z_pad.reshape(z_pad.size)
     dot = 0.0
-    for i in prange(nx):
-        for j in range(ny):
-            for k in range(nz):
-                dot += r[i, j, k] * z_pad[i + 1, j + 1, k + 1]
+    for m in prange(r.size):
+        dot += r[m] * z[m]
     return dot
 
 
@@ -358,8 +376,10 @@ _KERNELS = (
 )
 
 
-SERIAL = KernelSet(globals(), _KERNELS, parallel=False)
-PARALLEL = KernelSet(globals(), _KERNELS, parallel=True)
+# The CG's reductions: scalar without it (measured).
+_REASSOCIATING = ("cg_update", "dot_interior")
+SERIAL = KernelSet(globals(), _KERNELS, parallel=False, reassociating=_REASSOCIATING)
+PARALLEL = KernelSet(globals(), _KERNELS, parallel=True, reassociating=_REASSOCIATING)
 
 
 # ---- plain-numpy twins (reference implementations; the tests compare against them) ----

@@ -213,7 +213,8 @@ class _Level:
         self.weights = [self.weight_planes[0][:, 1:-1, 1:-1], self.weight_planes[1][:, 1:, 1:-1],
                         self.weight_planes[2][:, 1:-1, 1:]]  # of the V-cycle
         self.diagonal = np.ones((nx, ny + 2, nz + 2), dtype=dtype)
-        self.exact_weights = None  # float64, of the CG's operator (finest level only)
+        self.exact_weights = None  # float64, of the CG's operator (finest level only; and its planes)
+        self.exact_weight_planes = None
         self.blocks = None  # fine-to-coarse index map per axis (this block's), set by the hierarchy
         self.coarsened = None  # which axes the next level coarsens
         self.start_x = None  # first fine x-plane of each coarse x-plane, and nx at the end
@@ -232,8 +233,12 @@ class _Level:
         ones (the CG's operator)."""
         self.betas = betas
         if keep_exact and self.exact_weights is None:
-            same = self.dtype == np.float64
-            self.exact_weights = self.weights if same else [np.empty(b.shape) for b in betas]
+            if self.dtype == np.float64:
+                self.exact_weight_planes, self.exact_weights = self.weight_planes, self.weights
+            else:
+                self.exact_weight_planes = [np.zeros(w.shape) for w in self.weight_planes]
+                self.exact_weights = [self.exact_weight_planes[0][:, 1:-1, 1:-1],
+                                      self.exact_weight_planes[1][:, 1:, 1:-1], self.exact_weight_planes[2][:, 1:-1, 1:]]
         for axis in range(3):
             minus, plus = self.side_kinds[axis]
             if axis == 0:
@@ -427,9 +432,10 @@ class PressureSolver:
             threaded = parallel and np.prod(level.shape) >= _MIN_THREADED_CELLS
             level.kernels = kernels.PARALLEL if threaded else kernels.SERIAL
         self.kernels = self.levels[0].kernels  # for the CG's fine-grid vector operations
-        self._d_pad = np.zeros(tuple(n + 2 for n in self.shape))
-        self._kd = np.zeros(self.shape)
-        self._r = np.zeros(self.shape)
+        # The CG's vectors, padded like p (their kernels run over whole padded arrays: r and K d
+        # stay 0 on the ghosts).
+        padded = tuple(n + 2 for n in self.shape)
+        self._d_pad, self._kd_pad, self._r_pad, self._x_pad = (np.zeros(padded) for _ in range(4))
 
     def _build_hierarchy(self):
         """The levels, finest first.  The coarsening is decided on the whole grid, the same for
@@ -597,12 +603,11 @@ class PressureSolver:
         if self.singular:
             self._remove_mean(finest.p_pad[1:-1, 1:-1, 1:-1])
 
-    def _apply_dot(self, d_pad, out):
-        """out = K d; returns <d, K d> (d given padded, ghosts filled here)."""
+    def _apply_dot(self, d_pad, kd_pad):
+        """kd_pad = K d (padded, 0 on the ghosts); returns <d, K d> (d given padded, ghosts filled here)."""
         finest = self.levels[0]
         finest.ghosts.fill(d_pad)
-        wx, wy, wz = finest.exact_weights
-        return self._sum(self.kernels.neg_laplacian_dot(d_pad, wx, wy, wz, out))
+        return self._sum(self.kernels.neg_laplacian_dot(d_pad, *finest.exact_weight_planes, kd_pad))
 
     # ---- the solve ----
 
@@ -638,14 +643,14 @@ class PressureSolver:
         b_norm = float(np.sqrt(self._sum(float(np.vdot(b, b)))))
         if b_norm == 0.0:
             return np.zeros(self.shape), PressureSolveInfo(iterations=0, relative_residual=0.0)
-        r = self._r
-        d_pad = self._d_pad
+        r_pad, x_pad, d_pad = self._r_pad, self._x_pad, self._d_pad
+        r, x = r_pad[1:-1, 1:-1, 1:-1], x_pad[1:-1, 1:-1, 1:-1]
         d_pad.fill(0.0)
         if p_initial is None:
-            x = np.zeros(self.shape)
+            x_pad.fill(0.0)
             r[...] = b
         else:
-            x = p_initial.copy()
+            x[...] = p_initial
             d_pad[1:-1, 1:-1, 1:-1] = x
             finest.ghosts.fill(d_pad)
             k.residual(d_pad, b, *finest.exact_weights, r)
@@ -656,11 +661,11 @@ class PressureSolver:
         if relative > self.rel_tol:
             z_pad = finest.p_pad
             self._precondition(r)
-            rz = self._sum(k.dot_interior(r, z_pad))
+            rz = self._sum(k.dot_interior(r_pad, z_pad))
             d_pad[...] = z_pad
             while True:
-                alpha = rz / self._apply_dot(d_pad, self._kd)
-                rr = self._sum(k.cg_update(x, r, d_pad, self._kd, alpha))
+                alpha = rz / self._apply_dot(d_pad, self._kd_pad)
+                rr = self._sum(k.cg_update(x_pad, r_pad, d_pad, self._kd_pad, alpha))
                 if self.singular:
                     self._remove_mean(r)
                     rr = self._sum(float(np.vdot(r, r)))
@@ -671,9 +676,10 @@ class PressureSolver:
                 if iterations >= self.max_iterations:
                     raise PressureNotConverged(relative, iterations, self.rel_tol)
                 self._precondition(r)
-                rz_new = self._sum(k.dot_interior(r, z_pad))
+                rz_new = self._sum(k.dot_interior(r_pad, z_pad))
                 k.cg_direction(z_pad, d_pad, rz_new / rz)
                 rz = rz_new
+        x = x.copy()
         if self.singular:
             self._remove_mean(x)
         return x, PressureSolveInfo(iterations=iterations, relative_residual=relative)

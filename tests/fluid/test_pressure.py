@@ -87,23 +87,35 @@ def small_block():
 BUILDS = pytest.mark.parametrize("compiled", [kernels.SERIAL, kernels.PARALLEL], ids=["serial", "parallel"])
 
 
+def _operator(compiled, p_pad, f, wx, wy, wz):
+    """K p by the kernel (plane-layout weights), as (interior, <p, K p>, padded result)."""
+    _, *weight_planes, _ = kernels.plane_layout(f, wx, wy, wz)
+    kd_pad = np.zeros(p_pad.shape)
+    kd_pad[1:-1, 1:-1, :] = np.nan  # what the kernel writes: rows 1..ny of each x-plane, ghost columns included
+    dot = compiled.neg_laplacian_dot(p_pad, *weight_planes, kd_pad)
+    return kd_pad[1:-1, 1:-1, 1:-1], dot, kd_pad
+
+
 @BUILDS
 def test_operator_kernel_matches_numpy_twin(small_block, compiled):
-    p_pad, _, wx, wy, wz = small_block
-    out = np.empty((5, 4, 6))
-    dot = compiled.neg_laplacian_dot(p_pad, wx, wy, wz, out)
+    p_pad, f, wx, wy, wz = small_block
+    out, dot, kd_pad = _operator(compiled, p_pad, f, wx, wy, wz)
     expected = kernels.neg_laplacian_numpy(p_pad, wx, wy, wz)
-    # Same sums in a different association order: agreement to round-off (1e-13 relative).
-    np.testing.assert_allclose(out, expected, rtol=1e-13, atol=1e-13)
+    # The same terms in the same order: bit for bit.  The dot product is summed in another
+    # order (vectorised): round-off, 1e-13 relative.
+    assert np.array_equal(out, expected)
     assert dot == pytest.approx(np.vdot(p_pad[1:-1, 1:-1, 1:-1], expected), rel=1e-13)
+    ghosts = kd_pad.copy()
+    ghosts[1:-1, 1:-1, 1:-1] = 0.0
+    assert not ghosts.any(), "K d must stay 0 on the ghosts (the CG's vectors are summed over them)"
 
 
 def test_kernels_pinned_on_the_seeded_block(small_block):
     """Regression pins (values of this commit) that catch a change to kernel and twin alike:
     <p, K p> and sum(K p) on the seeded block, and the sum of p after one red-black sweep."""
     p_pad, f, wx, wy, wz = small_block
-    out = np.empty(f.shape)
-    assert kernels.SERIAL.neg_laplacian_dot(p_pad, wx, wy, wz, out) == pytest.approx(1110.8105756745376, rel=1e-12)
+    out, dot, _ = _operator(kernels.SERIAL, p_pad, f, wx, wy, wz)
+    assert dot == pytest.approx(1110.8105756745376, rel=1e-12)
     assert out.sum() == pytest.approx(9.543089958548492, rel=1e-12)
     planes = kernels.plane_layout(f, wx, wy, wz)
     kernels.SERIAL.smooth_colour(p_pad, *planes, 0)
@@ -236,24 +248,25 @@ def test_face_weight_kernel_is_beta_times_area_over_distance(compiled):
 
 @BUILDS
 def test_cg_vector_kernels_match_numpy(compiled):
+    """The CG's kernels run over whole padded arrays, with r and K d zero on the ghosts."""
     rng = np.random.default_rng(11)
-    shape = (5, 4, 6)
-    x, r, kd = (rng.standard_normal(shape) for _ in range(3))
-    d_pad, z_pad = (rng.standard_normal((7, 6, 8)) for _ in range(2))
-    d = d_pad[1:-1, 1:-1, 1:-1]
-    x_expected = x + 0.37 * d
-    r_expected = r - 0.37 * kd
-    rr = compiled.cg_update(x, r, d_pad, kd, 0.37)
-    np.testing.assert_allclose(x, x_expected, rtol=1e-14)
-    np.testing.assert_allclose(r, r_expected, rtol=1e-14)
+    padded = (7, 6, 8)
+    inner = (slice(1, -1),) * 3
+    x_pad, d_pad, z_pad = (rng.standard_normal(padded) for _ in range(3))
+    r_pad, kd_pad = np.zeros(padded), np.zeros(padded)
+    r_pad[inner], kd_pad[inner] = rng.standard_normal((5, 4, 6)), rng.standard_normal((5, 4, 6))
+    x_expected = x_pad[inner] + 0.37 * d_pad[inner]
+    r_expected = r_pad[inner] - 0.37 * kd_pad[inner]
+    rr = compiled.cg_update(x_pad, r_pad, d_pad, kd_pad, 0.37)
+    np.testing.assert_allclose(x_pad[inner], x_expected, rtol=1e-14)
+    np.testing.assert_allclose(r_pad[inner], r_expected, rtol=1e-14)
+    assert not np.delete(r_pad.ravel(), np.flatnonzero(np.pad(np.ones((5, 4, 6)), 1).ravel())).any()
+    # Sums in another order (vectorised): round-off, 1e-13 relative.
     assert rr == pytest.approx(np.vdot(r_expected, r_expected), rel=1e-13)
-    assert compiled.dot_interior(r, z_pad) == pytest.approx(np.vdot(r, z_pad[1:-1, 1:-1, 1:-1]), rel=1e-13)
-    ghosts_before = d_pad.copy()
-    d_expected = z_pad[1:-1, 1:-1, 1:-1] + 0.8 * d
+    assert compiled.dot_interior(r_pad, z_pad) == pytest.approx(np.vdot(r_pad[inner], z_pad[inner]), rel=1e-13)
+    d_expected = z_pad + 0.8 * d_pad
     compiled.cg_direction(z_pad, d_pad, 0.8)
-    np.testing.assert_allclose(d_pad[1:-1, 1:-1, 1:-1], d_expected, rtol=1e-14)
-    ghosts_before[1:-1, 1:-1, 1:-1] = d_pad[1:-1, 1:-1, 1:-1]
-    np.testing.assert_array_equal(d_pad, ghosts_before)
+    np.testing.assert_allclose(d_pad, d_expected, rtol=1e-14)
 
 
 # ---- discretisation: manufactured solution, second order --------------------------------
