@@ -54,10 +54,7 @@ interaction real, which sets iterMadeReal to that iteration, and drops them only
 Interaction::reset, which sets -1); iterMadeReal < 0 is the test for a potential one.
 Per step the cost is Python's reads through boost (0.05-0.4 us each, 2-3 x that on the
 cold caches the DEM step leaves), so the engine reads as little as it can, in as few passes:
-iterMadeReal of the contacts real at the last step and of those a gap test cannot rule out
-(the centres of a potential sphere pair provably farther apart than the geometry functor's
-reach: positions of the moving ends read, bonded concrete bounded by the collider's verlet
-distance; _prepare_gap_test); over the real ones (kept with their
+one sweep of iterMadeReal over the listed contacts; over the real ones (kept with their
 F_n, dv_{n-1/2} as numpy rows aligned with that subset while it does not change) one
 generator reading normalForce + shearForce and incidentVel into np.fromiter; the booking
 sums into the spheres the list touches, and only spheres whose energy changed are checked
@@ -69,10 +66,9 @@ tracks: minieigen vectors kept from one step to the next (2,000 of them) and a s
 of 47 k tuples were promoted and set off full collections over the ~300 k wrappers the
 caches hold, 0.6-0.8 ms per step (measured, bench_abrasion prints the collector's time).
 Measured and not taken: finding the real contacts with O.interactions.withBody of the
-stones (1.1 ms in place against 1.0 ms for a sweep of iterMadeReal over the list, plus
-0.5 ms to map them back to rows); skipping listed pairs whose bounds' refPos and
-sweepLength say they cannot touch before the collider runs again (931 of 3,861 on the
-bench, too few to pay: the gap test reads the moving ends' positions instead); spreading
+stones (1.1 ms in place against 1.0 ms for the sweep, plus 0.5 ms to map them back to
+rows); skipping listed pairs that cannot touch before the collider runs again (from the
+bounds' refPos and sweepLength: 931 of 3,861 on the bench, too few to pay); spreading
 the bond scan over the steps of a period (each bond costs the same read, so the mean
 stays; only the spike per period goes); a PyRunner with iterPeriod > 1 (eq. 1 needs
 every step; the every-step PyRunner itself costs ~15 us).
@@ -215,8 +211,6 @@ class AbrasionEngine:
         self._collider_actions = -1
         self._n_bodies_seen = -1
         self._dt_s = omega.dt
-        self._sphere_radius = {}   # body id -> radius, None for a body that is not a sphere
-        self._gap_test = None      # see _prepare_gap_test
 
     # ---------- construction ----------
     def _find_bonds(self):
@@ -483,89 +477,7 @@ class AbrasionEngine:
         has_concrete = ends >= 0
         self._book_rows = rows[has_concrete]
         self._book_local = np.searchsorted(self._active_spheres, ends[has_concrete])
-        self._prepare_gap_test(new_keys, set(movers))
         self._contacts_dirty = False
-
-    def _detection_factor(self):
-        """interactionDetectionFactor of the scene's sphere-sphere geometry functor, or None when
-        its test for making a contact real is not the one _prepare_gap_test assumes."""
-        from yade.wrapper import InteractionLoop
-        factors = []
-        for engine in self._O.engines:
-            if isinstance(engine, InteractionLoop):
-                for functor in engine.geomDispatcher.functors:
-                    name = type(functor).__name__
-                    if name.startswith("Ig2_Sphere_Sphere_"):
-                        if name not in ("Ig2_Sphere_Sphere_ScGeom", "Ig2_Sphere_Sphere_ScGeom6D"):
-                            return None
-                        factors.append(functor.interactionDetectionFactor)
-        return max(factors) if factors else None
-
-    def _prepare_gap_test(self, keys, movers):
-        """Which listed contacts can have become real, from positions instead of a read of every
-        contact's iterMadeReal.
-
-        Ig2_Sphere_Sphere_ScGeom(6D) makes a potential contact real only when the centres are
-        closer than f (r1 + r2) (f its interactionDetectionFactor).  The ends that move (gravel,
-        fragments: `movers`) have their positions read every step; a concrete sphere held by
-        bonds is bounded instead: NewtonIntegrator triggers the collider as soon as a body's
-        displacement from its bound's refPos reaches its sweepLength (<= the collider's
-        verletDist) in any coordinate, and every collider run rebuilds this list, so between
-        rebuilds it lies within sqrt(3) verletDist of refPos.  A pair whose centres are
-        provably farther apart than f (r1 + r2) is not real and is not read.  Contacts with a
-        non-sphere end, periodic scenes and unknown geometry functors are always read."""
-        O = self._O
-        self._gap_test = None
-        collider = _find_collider(O)
-        factor = self._detection_factor()
-        if factor is None or O.periodic or collider is None or not hasattr(collider, "verletDist") or not keys:
-            return
-        radius = self._sphere_radius
-        for bid in {i for key in keys for i in key} - radius.keys():
-            shape = O.bodies[bid].shape
-            radius[bid] = shape.radius if type(shape).__name__ == "Sphere" else None
-        bound_ref = {}  # refPos of the bounded ends; one without a bound (not collided) is always read
-        for bid in {i for key in keys for i in key if i not in movers and radius[i] is not None}:
-            bound = O.bodies[bid].bound
-            if bound is not None:
-                bound_ref[bid] = tuple(bound.refPos)
-        rows = [k for k, (a, b) in enumerate(keys) if radius[a] is not None and radius[b] is not None
-                and (a in movers or a in bound_ref) and (b in movers or b in bound_ref)]
-        if not rows:
-            return
-        read_ids = sorted({i for k in rows for i in keys[k] if i in movers})
-        bound_ids = sorted({i for k in rows for i in keys[k] if i not in movers})
-        slot = {bid: n for n, bid in enumerate(read_ids + bound_ids)}
-        bound_ref = np.array([bound_ref[bid] for bid in bound_ids], dtype=float).reshape(-1, 3)
-        ends = np.array([(slot[keys[k][0]], slot[keys[k][1]]) for k in rows], dtype=np.int64).reshape(-1, 2)
-        n_read = len(read_ids)
-        slack = math.sqrt(3.0) * max(float(collider.verletDist), 0.0)
-        reach = np.array([factor * (radius[keys[k][0]] + radius[keys[k][1]]) for k in rows])
-        # Centres provably apart: |x_a - x_b| - slacks > reach.  The relative margin of 1e-9 covers
-        # the rounding of the distance (1e-16 relative), so the test never skips a real contact.
-        reach_with_slack = (reach + slack * ((ends[:, 0] >= n_read).astype(float) + (ends[:, 1] >= n_read))) \
-            * (1.0 + 1e-9) + 1e-12
-        always = np.setdiff1d(np.arange(len(keys)), rows)
-        self._gap_test = (np.array(rows, dtype=np.int64), ends, [O.bodies[bid].state for bid in read_ids],
-                          bound_ref, reach_with_slack ** 2, always)
-
-    def _rows_to_read(self):
-        """The listed contacts whose iterMadeReal must be read this step (sorted): those real
-        last step and those that may have been made real since."""
-        return np.union1d(self._may_have_become_real(), self._live_rows)
-
-    def _may_have_become_real(self):
-        """The listed contacts that the gap test cannot rule out, and those it does not apply to."""
-        if self._gap_test is None:
-            return np.arange(len(self._contact_inters))
-        rows, ends, states, bound_ref, reach2, always = self._gap_test
-        m = len(states)
-        moving = np.fromiter(itertools.chain.from_iterable(st.pos.__getinitargs__() for st in states),
-                             dtype=float, count=3 * m).reshape(m, 3)
-        points = np.concatenate([moving, bound_ref])
-        gap = points[ends[:, 0]] - points[ends[:, 1]]
-        near = rows[np.einsum("ij,ij->i", gap, gap) <= reach2]
-        return np.union1d(near, always)
 
     def _contact_work(self):
         """Eq. (1) over the cached moving contacts; returns dE per contact (J) booked now.
@@ -582,7 +494,7 @@ class AbrasionEngine:
         shearForce (FrictViscoPM.cpp: normalForce -= normalViscous); only CohFrictPhys
         carries moments.
 
-        Cost: iterMadeReal of the rows _rows_to_read gives finds the real contacts; the previous
+        Cost: one sweep of iterMadeReal over the list finds the real contacts; the previous
         states (F_n, dv_{n-1/2}) are numpy rows kept aligned with that real subset, so while it
         does not change (most steps) the step is one generator over the real contacts feeding
         np.fromiter.  Floats in numpy rather than minieigen vectors kept from step to step
@@ -597,9 +509,7 @@ class AbrasionEngine:
         dt = self._O.dt
         half_dt = 0.5 * dt
         zero = _ZERO
-        read = self._rows_to_read()
-        made = np.full(n, -1, dtype=np.int64)
-        made[read] = np.fromiter([inters[k].iterMadeReal for k in read.tolist()], dtype=np.int64, count=read.size)
+        made = np.fromiter([I.iterMadeReal for I in inters], dtype=np.int64, count=n)
         real = np.flatnonzero(made >= 0)
         stale = real[made[real] != self._contact_born[real]]
         if stale.size:

@@ -411,57 +411,6 @@ def test_contact_made_real_again_is_read_afresh():
                                atol=1e-12 * np.abs(ref.energy_contact_j).max())
 
 
-def _run_checking_the_gap_test(engine, n_steps):
-    """Step, checking at every step that each listed contact made real since the last step is
-    among those the engine's gap test kept (read).  Contacts are compared by their body ids:
-    a rebuild at the end of a step (bonds broke) renumbers the list.  Returns (contacts made
-    real, reads skipped)."""
-    seen = {}
-    original = engine._may_have_become_real
-
-    def recorded():
-        keys = engine._contact_keys
-        kept, live = original(), engine._live_rows
-        seen["listed"] = set(keys)
-        seen["kept"] = {keys[k] for k in kept.tolist()}
-        seen["live"] = {keys[k] for k in live.tolist()}
-        seen["skipped"] = len(keys) - np.union1d(kept, live).size
-        return kept
-
-    engine._may_have_become_real = recorded
-    skipped = made_real = 0
-    for _ in range(n_steps):
-        O.step()
-        assert engine._gap_test is not None
-        real = {(I.id1, I.id2) for I in engine._contact_inters if I.isReal}
-        new = (real & seen["listed"]) - seen["live"]
-        assert new <= seen["kept"], new - seen["kept"]
-        made_real += len(new)
-        skipped += seen["skipped"]
-    return made_real, skipped
-
-
-def test_gap_test_skips_only_contacts_that_are_not_real():
-    """The engine reads iterMadeReal only of the contacts real at the last step and of those
-    its gap test cannot rule out (abrasion._prepare_gap_test).  Exact invariant, no tolerance:
-    every contact made real is among those read.  Two scenes: two gravel spheres rolling along
-    a dynamic bonded invert (bonds break, the collider re-runs as they go; measured: 16
-    contacts made real, 165,204 reads skipped in 3,000 steps) and a gravel sphere bouncing in
-    a pocket of fixed concrete (the same contacts made real again and again)."""
-    ids = scenes.build_invert(nx=12, ny=4, nz=3, gravity_m_s2=9.81)
-    r_c = scenes.CONCRETE_RADIUS_M
-    z_touch = math.sqrt((r_c + 0.015) ** 2 - 2 * r_c**2)   # centre height touching the 4 spheres of a pocket
-    scenes.add_gravel((2 * r_c, 2 * r_c, z_touch + 1e-4), 0.015, (0.6, 0.0, 0.0))
-    scenes.add_gravel((4 * r_c, 6 * r_c, z_touch + 1e-3), 0.012, (0.6, 0.1, -0.2))
-    made_real, skipped = _run_checking_the_gap_test(abrasion.install(ids, abrasion.AbrasionParams()), 3000)
-    assert made_real > 4 and skipped > 0, (made_real, skipped)
-    O.reset()
-    ids = scenes.build_invert(nx=4, ny=4, nz=2, fix_all=True, gravity_m_s2=9.81)
-    scenes.add_gravel((3 * r_c, 3 * r_c, z_touch + 2e-4), 0.015)
-    made_real, _ = _run_checking_the_gap_test(abrasion.install(ids, abrasion.AbrasionParams()), 3000)
-    assert made_real > 4, made_real
-
-
 def test_non_fragile_bond_is_refused_at_install():
     """The engine books a bond as a linear spring's stored energy and reads Fn as
     kn * penetrationDepth, which holds for fragile bonds only (a non-fragile one yields
