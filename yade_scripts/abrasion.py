@@ -68,7 +68,11 @@ caches hold, 0.6-0.8 ms per step (measured, bench_abrasion prints the collector'
 Measured and not taken: finding the real contacts with O.interactions.withBody of the
 stones (1.1 ms in place against 1.0 ms for the sweep, plus 0.5 ms to map them back to
 rows); skipping listed pairs that cannot touch before the collider runs again (from the
-bounds' refPos and sweepLength: 931 of 3,861 on the bench, too few to pay); spreading
+bounds' refPos and sweepLength: 931 of 3,861 on the bench, too few to pay); a gap test
+reading the moving ends' positions each step and bounding bonded concrete by the verlet
+distance (it rules out all 2,861 potential contacts of the bench, exactly, but its numpy
+work costs what the sweep saves: 0.20 ms + 0.08 ms for the live reads against 0.27 ms hot,
+3.53 against 3.64 ms contact loop in place, idle); spreading
 the bond scan over the steps of a period (each bond costs the same read, so the mean
 stays; only the spike per period goes); a PyRunner with iterPeriod > 1 (eq. 1 needs
 every step; the every-step PyRunner itself costs ~15 us).
