@@ -46,12 +46,11 @@ Choices and why:
   the CG in float64 (residual, operator, iterates).  The preconditioner then differs from a
   float64 V-cycle by rounding (~1e-7 relative), which CG absorbs: on the wavy surface at 128^3
   the iteration count (8) and the final residual are unchanged and p agrees to 7e-14.
-  Measured on the shared machine: the solve 17-20 % faster; the smoother itself gains little
-  (it is bound by its instruction count, not by bandwidth), the level arrays halve.
 * Smoother storage: each level keeps f, the face weights and the diagonal padded per x-plane
   like p_pad (``plane_layout``), so that a colour pass sums every cell of a plane in two loops
-  LLVM vectorises and then writes back its colour; bit for bit the one-cell formula.  On
-  128^3 in float32 two pipelined sweeps went from 42.8 to 26.3 ms (shared machine, best of 7).
+  LLVM vectorises and then writes back its colour; bit for bit the one-cell formula.  The CG's
+  vectors are padded like p, so that its updates and dot products are flat loops.  With float32
+  this made a solve 1.64x faster (bench/bench_pressure.py, 128^3, idle: 1.04 -> 0.635 s).
 * Set-up per beta field: face weights and the coarse betas in one numba pass each
   (``face_weights``, ``coarsen_faces``); it was numpy (moveaxis, reduceat), 3.5x slower.
 * All-wall/periodic domains: K is singular with the constants as null space; the mean is
