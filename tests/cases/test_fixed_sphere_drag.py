@@ -17,7 +17,9 @@ Measured Cd / SN at 8 cells/D:
     forcing on r - 0.3 h, 8 D box                      0.956    1.120
 At Re 100 in the 4 D box, 4 / 8 / 12 cells/D: 1.570 / 1.284 / 1.177 (converging from above); in
 the 8 D box, 4 / 6 / 8 cells/D: 1.500 / 1.305 / 1.233, and a 12 D box at 6 cells/D 1.304: the
-Re 100 excess is resolution, not blockage.
+Re 100 excess is resolution, not blockage.  It falls about as 1/N (excess x N: 1.83, 1.86 at 6, 8
+cells/D in the 8 D box; 2.27, 2.12 at 8, 12 in the 4 D box), so the 10 % tolerance needs about
+19-21 cells per diameter at Re 100 (8 cells/D suffice at Re 10, 6 at Re 1).
 At Re 1 in the 8 D box, 4 / 6 cells/D: 1.007 / 1.074 (the 4 cells/D figure is fortuitous: the
 diffuse body's excess diameter counts most where the drag goes as D); 12 D box at 4 cells/D 0.995.
 (r - 0.3 h, Breugem 2012, is not the default: it makes the moving-body checks worse,
