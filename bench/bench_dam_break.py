@@ -37,7 +37,9 @@ def time_pressure_solves(solver):
     return pressure_s
 
 
-def measure(cells, steps):
+def dam_break_solver(cells):
+    """The benchmark's case: a unit box of cells^3 with free-slip walls, a water column of
+    0.3 x 0.5 x 0.6 in its corner.  (Imports here: the children set their thread count first.)"""
     sys.path.insert(0, str(ROOT))
     import numpy as np
     from fluid.boundary import FreeSlipWall
@@ -52,6 +54,11 @@ def measure(cells, steps):
     y = grid.cell_centres_m(1)[None, :, None]
     z = grid.cell_centres_m(2)[None, None, :]
     solver.set_phi(((x < 0.3) & (y < 0.5) & (z < 0.6)) + np.zeros(grid.shape))
+    return solver
+
+
+def measure(cells, steps):
+    solver = dam_break_solver(cells)
     pressure_s = time_pressure_solves(solver)
     for _ in range(2):  # warm-up: numba compilation, first pressure solves
         solver.step()
@@ -61,9 +68,9 @@ def measure(cells, steps):
         solver.step()
     elapsed = time.perf_counter() - start
     peak_bytes = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return {"cells": grid.shape[0] * grid.shape[1] * grid.shape[2], "steps": steps,
-            "cell_steps_per_s": grid.shape[0] * grid.shape[1] * grid.shape[2] * steps / elapsed,
-            "pressure_share": pressure_s[0] / elapsed, "bytes_per_cell": peak_bytes / grid.shape[0] ** 3}
+    n_cells = cells**3
+    return {"cells": n_cells, "steps": steps, "cell_steps_per_s": n_cells * steps / elapsed,
+            "pressure_share": pressure_s[0] / elapsed, "bytes_per_cell": peak_bytes / n_cells}
 
 
 def main():

@@ -18,12 +18,11 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import numpy as np  # noqa: E402
-
+from bench_dam_break import dam_break_solver  # noqa: E402
 from fluid import advection, solver as solver_module  # noqa: E402
-from fluid.boundary import FreeSlipWall, GhostFiller  # noqa: E402
-from fluid.grid import MacGrid  # noqa: E402
+from fluid.boundary import GhostFiller  # noqa: E402
 from fluid.pressure import PressureSolver  # noqa: E402
 from fluid.solver import FluidSolver  # noqa: E402
 
@@ -68,18 +67,6 @@ class StageTimer:
                 if self._stack:
                     self._stack[-1] += total
         setattr(owner, attribute, timed)
-
-
-def dam_break_solver(cells):
-    h = 1.0 / cells
-    grid = MacGrid((0, 0, 0), (h, h, h), (cells, cells, cells))
-    fluid = FluidSolver(grid, {f: FreeSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")},
-                        (0.0, 0.0, -9.81))
-    x = grid.cell_centres_m(0)[:, None, None]
-    y = grid.cell_centres_m(1)[None, :, None]
-    z = grid.cell_centres_m(2)[None, None, :]
-    fluid.set_phi(((x < 0.3) & (y < 0.5) & (z < 0.6)) + np.zeros(grid.shape))
-    return fluid
 
 
 def main():
