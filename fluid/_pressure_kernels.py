@@ -47,8 +47,7 @@ def _k_row(p_pad, wx, wy, wz, i, j, k):
 
 def _neg_laplacian_dot(d_pad, wx_plane, wy_plane, wz_plane, kd_pad):
     """kd_pad = K d on the interior cells and 0 on its ghosts (ghosts of d_pad filled, weights
-    in the plane layout); returns <d, K d>.  Each x-plane in vectorised plane loops, the terms
-    in _k_row's order."""
+    in the plane layout); returns <d, K d>."""
     nx = d_pad.shape[0] - 2
     ny = d_pad.shape[1] - 2
     s = d_pad.shape[2]
@@ -56,21 +55,32 @@ def _neg_laplacian_dot(d_pad, wx_plane, wy_plane, wz_plane, kd_pad):
     plane = (ny + 2) * s
     dot = 0.0
     for i in prange(nx):
-        pc = d_pad[i + 1].reshape(plane)
-        wy = wy_plane[i].reshape(plane)
-        wz = wz_plane[i].reshape(plane)
         out = kd_pad[i + 1].reshape(plane)[s:s + n]
-        _plane_flux_x(out, wx_plane[i + 1].reshape(plane)[s:s + n], pc[s:s + n],
-                      d_pad[i + 2].reshape(plane)[s:s + n], wx_plane[i].reshape(plane)[s:s + n],
-                      d_pad[i].reshape(plane)[s:s + n])
-        _plane_flux_add(out, wy[2 * s:2 * s + n], pc[s:s + n], pc[2 * s:2 * s + n], wy[s:s + n], pc[:n])
-        _plane_flux_add(out, wz[s + 1:s + 1 + n], pc[s:s + n], pc[s + 1:s + 1 + n], wz[s:s + n],
-                        pc[s - 1:s - 1 + n])
+        _plane_operator(out, d_pad, wx_plane, wy_plane, wz_plane, i)
         for j in range(ny):  # the ghost columns the plane loops wrote
             out[j * s] = 0.0
             out[j * s + s - 1] = 0.0
-        dot += _flat_dot(out, pc[s:s + n])
+        dot += _flat_dot(out, d_pad[i + 1].reshape(plane)[s:s + n])
     return dot
+
+
+@numba.njit(cache=True, inline="always")
+def _plane_operator(out, p_pad, wx_plane, wy_plane, wz_plane, i):
+    """out = K p over x-plane i in the plane layout (flat index c - S, ghost columns included):
+    vectorised plane loops adding the terms in _k_row's order."""
+    ny = p_pad.shape[1] - 2
+    s = p_pad.shape[2]
+    n = ny * s
+    plane = (ny + 2) * s
+    pc = p_pad[i + 1].reshape(plane)
+    wy = wy_plane[i].reshape(plane)
+    wz = wz_plane[i].reshape(plane)
+    _plane_flux_x(out, wx_plane[i + 1].reshape(plane)[s:s + n], pc[s:s + n],
+                  p_pad[i + 2].reshape(plane)[s:s + n], wx_plane[i].reshape(plane)[s:s + n],
+                  p_pad[i].reshape(plane)[s:s + n])
+    _plane_flux_add(out, wy[2 * s:2 * s + n], pc[s:s + n], pc[2 * s:2 * s + n], wy[s:s + n], pc[:n])
+    _plane_flux_add(out, wz[s + 1:s + 1 + n], pc[s:s + n], pc[s + 1:s + 1 + n], wz[s:s + n],
+                    pc[s - 1:s - 1 + n])
 
 
 @numba.njit(cache=True, fastmath={"reassoc"})
@@ -206,16 +216,27 @@ def plane_layout(f, wx, wy, wz):
     nx, ny, nz = f.shape
     dtype = np.result_type(f, wx)
     f_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
-    wx_plane = np.zeros((nx + 1, ny + 2, nz + 2), dtype=dtype)
-    wy_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
-    wz_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
     f_plane[:, 1:-1, 1:-1] = f
-    wx_plane[:, 1:-1, 1:-1] = wx
-    wy_plane[:, 1:, 1:-1] = wy
-    wz_plane[:, 1:-1, 1:] = wz
+    weight_planes = weight_planes_of_shape((nx, ny, nz), dtype)
+    for view, w in zip(plain_weights(weight_planes), (wx, wy, wz)):
+        view[...] = w
     diagonal = np.empty_like(f_plane)
-    SERIAL.diagonal(wx_plane, wy_plane, wz_plane, diagonal)
-    return f_plane, wx_plane, wy_plane, wz_plane, diagonal
+    SERIAL.diagonal(*weight_planes, diagonal)
+    return (f_plane, *weight_planes, diagonal)
+
+
+def weight_planes_of_shape(shape, dtype):
+    """Zeroed face-weight arrays in the plane layout for a block of `shape` cells."""
+    nx, ny, nz = shape
+    return [np.zeros((nx + 1, ny + 2, nz + 2), dtype=dtype), np.zeros((nx, ny + 2, nz + 2), dtype=dtype),
+            np.zeros((nx, ny + 2, nz + 2), dtype=dtype)]
+
+
+def plain_weights(weight_planes):
+    """The plain weights wx (nx+1, ny, nz), wy (nx, ny+1, nz), wz (nx, ny, nz+1) as views of the
+    plane-layout ones (plane_layout)."""
+    wx_plane, wy_plane, wz_plane = weight_planes
+    return [wx_plane[:, 1:-1, 1:-1], wy_plane[:, 1:, 1:-1], wz_plane[:, 1:-1, 1:]]
 
 
 def _residual_restrict(p_pad, f_plane, wx_plane, wy_plane, wz_plane, coarse, start_x, block_y, block_z):
@@ -241,15 +262,10 @@ def _residual_restrict(p_pad, f_plane, wx_plane, wy_plane, wz_plane, coarse, sta
             for kc in range(ncz):
                 coarse[ic, jc, kc] = 0.0
         for i in range(start_x[ic], start_x[ic + 1]):
-            pc = p_pad[i + 1].reshape(plane)
-            wy = wy_plane[i].reshape(plane)
-            wz = wz_plane[i].reshape(plane)
-            _plane_flux_x(row, wx_plane[i + 1].reshape(plane)[s:s + n], pc[s:s + n],
-                          p_pad[i + 2].reshape(plane)[s:s + n], wx_plane[i].reshape(plane)[s:s + n],
-                          p_pad[i].reshape(plane)[s:s + n])
-            _plane_flux_add(row, wy[2 * s:2 * s + n], pc[s:s + n], pc[2 * s:2 * s + n], wy[s:s + n], pc[:n])
-            _plane_residual(row, f_plane[i].reshape(plane)[s:s + n], wz[s + 1:s + 1 + n], pc[s:s + n],
-                            pc[s + 1:s + 1 + n], wz[s:s + n], pc[s - 1:s - 1 + n])
+            _plane_operator(row, p_pad, wx_plane, wy_plane, wz_plane, i)
+            f = f_plane[i].reshape(plane)[s:s + n]
+            for m in range(n):
+                row[m] = f[m] - row[m]
             for j in range(ny):
                 jc = block_y[j]
                 first = j * s + 1
@@ -269,13 +285,6 @@ def _plane_flux_add(out, w_yp, p_c, p_yp, w_ym, p_ym):
     """out += the y+ and y- terms of K p over a plane."""
     for m in range(out.size):
         out[m] = out[m] + w_yp[m] * (p_c[m] - p_yp[m]) + w_ym[m] * (p_c[m] - p_ym[m])
-
-
-@numba.njit(cache=True)
-def _plane_residual(out, f, w_zp, p_c, p_zp, w_zm, p_zm):
-    """out = f - (out + the z+ and z- terms of K p) over a plane."""
-    for m in range(out.size):
-        out[m] = f[m] - (out[m] + w_zp[m] * (p_c[m] - p_zp[m]) + w_zm[m] * (p_c[m] - p_zm[m]))
 
 
 def _prolong_add(coarse_pad, fine_pad, block_x, block_y, block_z):

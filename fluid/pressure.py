@@ -207,10 +207,8 @@ class _Level:
         # (_pressure_kernels.plane_layout); `f` and `weights` are the plain arrays, as views.
         self.f_plane = np.zeros((nx, ny + 2, nz + 2), dtype=dtype)
         self.f = self.f_plane[:, 1:-1, 1:-1]
-        self.weight_planes = [np.zeros((nx + 1, ny + 2, nz + 2), dtype=dtype),
-                              np.zeros((nx, ny + 2, nz + 2), dtype=dtype), np.zeros((nx, ny + 2, nz + 2), dtype=dtype)]
-        self.weights = [self.weight_planes[0][:, 1:-1, 1:-1], self.weight_planes[1][:, 1:, 1:-1],
-                        self.weight_planes[2][:, 1:-1, 1:]]  # of the V-cycle
+        self.weight_planes = kernels.weight_planes_of_shape(self.shape, dtype)
+        self.weights = kernels.plain_weights(self.weight_planes)  # of the V-cycle
         self.diagonal = np.ones((nx, ny + 2, nz + 2), dtype=dtype)
         self.exact_weights = None  # float64, of the CG's operator (finest level only; and its planes)
         self.exact_weight_planes = None
@@ -235,9 +233,8 @@ class _Level:
             if self.dtype == np.float64:
                 self.exact_weight_planes, self.exact_weights = self.weight_planes, self.weights
             else:
-                self.exact_weight_planes = [np.zeros(w.shape) for w in self.weight_planes]
-                self.exact_weights = [self.exact_weight_planes[0][:, 1:-1, 1:-1],
-                                      self.exact_weight_planes[1][:, 1:, 1:-1], self.exact_weight_planes[2][:, 1:-1, 1:]]
+                self.exact_weight_planes = kernels.weight_planes_of_shape(self.shape, np.float64)
+                self.exact_weights = kernels.plain_weights(self.exact_weight_planes)
         for axis in range(3):
             minus, plus = self.side_kinds[axis]
             if axis == 0:
@@ -268,7 +265,6 @@ def _coarsen_beta(beta, axis, blocks, kernel_set):
     indices along axis a, or is None where a is not coarsened. ``beta`` has length n+1
     along ``axis``; on a periodic axis coarse entries 0 and n come from fine entries 0 and
     n, which are equal."""
-    x_first = x_end = None
     maps, scales = [], []
     for a in range(3):
         n = beta.shape[a]
@@ -284,10 +280,11 @@ def _coarsen_beta(beta, axis, blocks, kernel_set):
             else:  # the mean over each block's faces
                 block = np.asarray(blocks[a])
                 scale = 1.0 / np.diff(np.append(starts, n))
-        if a == 0:
-            kept_x = np.flatnonzero(block >= 0)
-            x_first = kept_x if blocks[0] is None or axis == 0 else starts
-            x_end = x_first + 1 if blocks[0] is None or axis == 0 else np.append(starts[1:], n)
+        if a == 0:  # x as ranges of fine indices per coarse index (blocks are contiguous)
+            fine = np.flatnonzero(block >= 0)
+            last_of_block = np.append(np.flatnonzero(np.diff(block[fine])), fine.size - 1)
+            x_end = fine[last_of_block] + 1
+            x_first = fine[np.append(0, last_of_block[:-1] + 1)]
         maps.append(np.ascontiguousarray(block, dtype=np.int64))
         scales.append(scale)
     coarse = np.empty((x_first.size, scales[1].size, scales[2].size))
