@@ -260,7 +260,9 @@ def test_cg_vector_kernels_match_numpy(compiled):
     rr = compiled.cg_update(x_pad, r_pad, d_pad, kd_pad, 0.37)
     np.testing.assert_allclose(x_pad[inner], x_expected, rtol=1e-14)
     np.testing.assert_allclose(r_pad[inner], r_expected, rtol=1e-14)
-    assert not np.delete(r_pad.ravel(), np.flatnonzero(np.pad(np.ones((5, 4, 6)), 1).ravel())).any()
+    r_ghosts = r_pad.copy()
+    r_ghosts[inner] = 0.0
+    assert not r_ghosts.any(), "r must stay 0 on the ghosts (the dot products sum over them)"
     # Sums in another order (vectorised): round-off, 1e-13 relative.
     assert rr == pytest.approx(np.vdot(r_expected, r_expected), rel=1e-13)
     assert compiled.dot_interior(r_pad, z_pad) == pytest.approx(np.vdot(r_pad[inner], z_pad[inner]), rel=1e-13)
