@@ -4,8 +4,9 @@ Both codes run the case of bench/interfoam_dam_break.py: a box of 160 x 40 x 120
 4 mm, a water column 0.16 m long and 0.32 m high over the full width, water/air of
 1000 / 1 kg/m^3 (mu 1e-3 / 1.48e-5 Pa s), no-slip walls, the top open to the atmosphere
 (ours: FreeOutflow, p = 0; interFoam: the damBreak tutorial's atmosphere patch), the same
-fixed time step.  Ours is timed with 1 and 2 numba threads, interFoam with 1 and 2 MPI
-ranks, one after the other, and the ratio is printed for each core count.  Then, in the
+fixed time step.  Ours is timed on 1 core, and on 2 cores both as 2 numba threads and as 2
+MPI ranks of 1 thread (`mpirun`, slabs along x, as a coupled run cuts the grid); interFoam
+with 1 and 2 MPI ranks; one after the other, and the ratios are printed for each core count.  Then, in the
 same run:
 
 * a STREAM-like copy and triad (numpy, and numba with 1 thread) on arrays far larger than
@@ -56,9 +57,11 @@ def _load():
     return "load average %.2f %.2f %.2f" % os.getloadavg()
 
 
-def _our_solver(cells, size_m, column_m):
+def _our_solver(cells, size_m, column_m, comm=None):
+    """Our solver on the case; with an MPI communicator, this rank's slab of it."""
     from fluid.boundary import FreeOutflow, NoSlipWall
     from fluid.grid import MacGrid
+    from fluid.parallel import SlabDecomposition
     from fluid.solver import FluidSolver, PhaseProperties
 
     h = [length / n for length, n in zip(size_m, cells)]
@@ -67,20 +70,26 @@ def _our_solver(cells, size_m, column_m):
     boundaries["z+"] = FreeOutflow()
     solver = FluidSolver(grid, boundaries, (0.0, 0.0, -foam.GRAVITY_M_S2),
                          PhaseProperties(rho_water_kgm3=RHO_WATER, rho_air_kgm3=RHO_AIR,
-                                         mu_water_Pas=MU_WATER, mu_air_Pas=MU_AIR))
+                                         mu_water_Pas=MU_WATER, mu_air_Pas=MU_AIR),
+                         decomposition=None if comm is None else SlabDecomposition(grid, comm))
     a_m, b_m, c_m = column_m
     b_m = size_m[1] if b_m is None else b_m
-    x = grid.cell_centres_m(0)[:, None, None]
-    y = grid.cell_centres_m(1)[None, :, None]
-    z = grid.cell_centres_m(2)[None, None, :]
-    solver.set_phi(((x < a_m) & (y < b_m) & (z < c_m)) + np.zeros(grid.shape))
+    block = solver.grid
+    x = block.cell_centres_m(0)[:, None, None]
+    y = block.cell_centres_m(1)[None, :, None]
+    z = block.cell_centres_m(2)[None, None, :]
+    solver.set_phi(((x < a_m) & (y < b_m) & (z < c_m)) + np.zeros(block.shape))
     return solver
 
 
 def child_speed(steps, warmup):
     """Our solver on the benchmark grid: per-step wall and CPU seconds, pressure share, peak
-    memory per cell (run in its own process: numba's thread count is fixed at import)."""
-    solver = _our_solver(CELLS, SIZE_M, COLUMN_M)
+    memory per cell (run in its own process: numba's thread count is fixed at import).  Under
+    mpirun each rank runs its slab; the figures are rank 0's wall time (the ranks meet at every
+    step's reductions), the CPU seconds and peak memory summed over the ranks."""
+    from fluid.parallel import world
+    comm = world()
+    solver = _our_solver(CELLS, SIZE_M, COLUMN_M, comm if comm.size > 1 else None)
     pressure_s = time_pressure_solves(solver)
     for _ in range(warmup):  # numba compilation (or cache load), first pressure solves
         solver.step(dt_s=DT_S)
@@ -90,12 +99,12 @@ def child_speed(steps, warmup):
     for _ in range(steps):
         iterations.append(solver.step(dt_s=DT_S).pressure_iterations)
     wall_s = (time.perf_counter() - start) / steps
-    cpu_s = (time.process_time() - start_cpu) / steps
+    cpu_s = sum(comm.allgather((time.process_time() - start_cpu) / steps))
+    peak_bytes = sum(comm.allgather(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024))
     cells = int(np.prod(CELLS))
     return {"cells": cells, "wall_s_per_step": wall_s, "cpu_s_per_step": cpu_s,
             "pressure_share": pressure_s[0] / (wall_s * steps),
-            "pressure_iterations": iterations,
-            "bytes_per_cell": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / cells}
+            "pressure_iterations": iterations, "bytes_per_cell": peak_bytes / cells}
 
 
 def child_front():
@@ -230,13 +239,19 @@ def child_bandwidth():
     return {"stream": stream, "kernels": rows}
 
 
-def _child(kind, threads, extra=()):
-    env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads), OMP_WAIT_POLICY="PASSIVE")
-    out = subprocess.run([sys.executable, __file__, "--child", kind, *extra], env=env, capture_output=True,
-                         text=True)
+def _child(kind, threads, extra=(), ranks=1):
+    """Run this script's `--child kind` with `threads` numba threads, under `mpirun -n ranks`
+    when ranks > 1 (rank 0's JSON line is the result)."""
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads), OMP_WAIT_POLICY="PASSIVE",
+               OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    command = [sys.executable, __file__, "--child", kind, *extra]
+    if ranks > 1:
+        command = ["mpirun", "-n", str(ranks), "-x", "OMP_NUM_THREADS", "-x", "NUMBA_NUM_THREADS",
+                   "-x", "OMP_WAIT_POLICY"] + command
+    out = subprocess.run(command, env=env, capture_output=True, text=True)
     if out.returncode != 0:
-        raise RuntimeError(f"child {kind} with {threads} thread(s) failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+        raise RuntimeError(f"child {kind} with {threads} thread(s), {ranks} rank(s) failed:\n{out.stderr[-3000:]}")
+    return json.loads([line for line in out.stdout.splitlines() if line.startswith("{")][0])
 
 
 def main(argv=None):
@@ -248,7 +263,9 @@ def main(argv=None):
     parser.add_argument("--child-steps", type=int, default=10, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child == "speed":
-        print(json.dumps(child_speed(args.child_steps, warmup=2)))
+        result = child_speed(args.child_steps, warmup=2)
+        if int(os.environ.get("OMPI_COMM_WORLD_RANK", 0)) == 0:
+            print(json.dumps(result))
         return 0
     if args.child == "front":
         print(json.dumps(child_front()))
@@ -270,13 +287,16 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(suffix="_compare") as work:
         for cores in args.cores:
             print(f"\n--- {cores} core(s) ---")
-            print(f"ours, {cores} thread(s), before: {_load()}")
-            ours = _child("speed", cores, ("--child-steps", str(args.steps)))
-            print(f"  wall {ours['wall_s_per_step']:.3f} s/step -> {cells / ours['wall_s_per_step'] / 1e6:.3f} M "
-                  f"cell-steps/s; CPU {ours['cpu_s_per_step']:.3f} s/step; pressure solve "
-                  f"{100 * ours['pressure_share']:.0f} % of the step (PCG iterations per step "
-                  f"{ours['pressure_iterations'][0]} .. {ours['pressure_iterations'][-1]}); peak memory "
-                  f"{ours['bytes_per_cell']:.0f} B/cell")
+            ours_runs = []
+            for threads, ranks in ((cores, 1),) + (((1, cores),) if cores > 1 else ()):
+                print(f"ours, {threads} thread(s) x {ranks} rank(s), before: {_load()}")
+                ours = _child("speed", threads, ("--child-steps", str(args.steps)), ranks=ranks)
+                print(f"  wall {ours['wall_s_per_step']:.3f} s/step -> {cells / ours['wall_s_per_step'] / 1e6:.3f} M "
+                      f"cell-steps/s; CPU {ours['cpu_s_per_step']:.3f} s/step; pressure solve "
+                      f"{100 * ours['pressure_share']:.0f} % of the step (PCG iterations per step "
+                      f"{ours['pressure_iterations'][0]} .. {ours['pressure_iterations'][-1]}); peak memory "
+                      f"{ours['bytes_per_cell']:.0f} B/cell")
+                ours_runs.append((f"{threads} thread(s) x {ranks} rank(s)", ours))
             print(f"interFoam, {cores} rank(s), before: {_load()}")
             rusage_before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
             theirs = foam.run_interfoam_dam_break(
@@ -289,10 +309,11 @@ def main(argv=None):
                   f"cell-steps/s; CPU (rank 0) {theirs['cpu_s_per_step']:.3f} s/step; GAMG p_rgh "
                   f"{100 * theirs['pressure']['solver_share']:.0f} % of the loop{memory}")
             print(f"  after: {_load()}")
-            print(f"RATIO ours / interFoam on {cores} core(s): wall "
-                  f"{theirs['wall_s_per_step'] / ours['wall_s_per_step']:.2f}x, CPU "
-                  f"{theirs['cpu_s_per_step'] / (ours['cpu_s_per_step'] / cores):.2f}x "
-                  f"(ours' CPU seconds over its threads)")
+            for label, ours in ours_runs:
+                print(f"RATIO ours ({label}) / interFoam on {cores} core(s): wall "
+                      f"{theirs['wall_s_per_step'] / ours['wall_s_per_step']:.2f}x, CPU "
+                      f"{theirs['cpu_s_per_step'] / (ours['cpu_s_per_step'] / cores):.2f}x "
+                      f"(ours' CPU seconds over its threads and ranks)")
 
         print(f"\n--- memory bandwidth, 1 thread, {_load()} ---")
         bw = _child("bandwidth", 1)

@@ -30,35 +30,6 @@ def _unit(axis):
     return (1 if axis == 0 else 0), (1 if axis == 1 else 0), (1 if axis == 2 else 0)
 
 
-@numba.njit(cache=True)
-def _reconstruct(q, i, j, k, di, dj, dk, positive, koren):
-    """Upwind-biased value of q between nodes m and m+1 (advection.reconstruct); the four
-    nodes are loaded first and the upwind ones then selected, without a branch on the flow
-    direction."""
-    q_before = q[i - di, j - dj, k - dk]
-    q0 = q[i, j, k]
-    q1 = q[i + di, j + dj, k + dk]
-    q_after = q[i + 2 * di, j + 2 * dj, k + 2 * dk]
-    if not koren:
-        return 0.5 * (q0 + q1)
-    up = q0 if positive else q1
-    upup = q_before if positive else q_after
-    down = q1 if positive else q0
-    return koren_value(up, upup, down)
-
-
-@numba.njit(cache=True)
-def _cv_fluxes(rho, u_c, u_a, i, j, k, di, dj, dk, ci, cj, ck, koren):
-    """(mass, momentum) flux of the CV of component c between nodes m and m+1 along axis a
-    (offsets d = e_a, c = e_c): U_a R[rho] and U_a R[rho] R[u] (advection.transport_momentum)
-    with U_a = (u_a[m + e_a] + u_a[m + e_a - e_c]) / 2 (advection.face_velocity_on_cv; for
-    a = c the two terms are the same pair in the other order, the same sum)."""
-    u_cv = 0.5 * (u_a[i + di, j + dj, k + dk] + u_a[i + di - ci, j + dj - cj, k + dk - ck])
-    positive = u_cv >= 0.0
-    mass = u_cv * _reconstruct(rho, i, j, k, di, dj, dk, positive, koren)
-    return mass, mass * _reconstruct(u_c, i, j, k, di, dj, dk, positive, koren)
-
-
 def _edge_stresses(u, v, w, inv_mu, inv_h, tau_xy, tau_xz, tau_yz):
     """Shear stress on the three families of cell edges (viscous.viscous_force), once per
     stage for the three components that use them:
@@ -89,6 +60,99 @@ def _edge_stresses(u, v, w, inv_mu, inv_h, tau_xy, tau_xz, tau_yz):
                 tau_yz[i, j, k] = mu_yz * ((v[i, j, k] - v[i, j, k - 1]) * ihz + (w[i, j, k] - w[i, j - 1, k]) * ihy)
 
 
+@numba.njit(cache=True)
+def _cv_velocity_plane(out, u_a, u_a_back):
+    """U_a = (u_a[m + e_a] + u_a[m + e_a - e_c]) / 2 over a flat run of nodes: the velocity
+    on the CV face of component c between nodes m and m + e_a (advection.face_velocity_on_cv;
+    for a = c the two terms are the same pair in the other order, the same sum).  The two
+    views come offset by the caller."""
+    for m in range(out.size):
+        out[m] = 0.5 * (u_a[m] + u_a_back[m])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _flux_plane(out, carrier, u_cv, q_before, q0, q1, q_after, koren):
+    """out = carrier * R[q] over a flat run of faces, R the upwind-biased value between nodes
+    0 and 1 (upwind chosen by the sign of u_cv; Koren or the central mean): the mass flux with carrier
+    u_cv and q = rho, the momentum flux with carrier the mass flux and q = u_c.  One store and
+    six loads, all four nodes loaded and the upwind ones then selected: a loop LLVM vectorises
+    (it does not when a load depends on the flow direction; error_model numpy: no zero check
+    on the limiter's division by 3)."""
+    if not koren:
+        for m in range(out.size):
+            out[m] = carrier[m] * (0.5 * (q0[m] + q1[m]))
+        return
+    for m in range(out.size):
+        positive = u_cv[m] >= 0.0
+        node_before, node_0, node_1, node_after = q_before[m], q0[m], q1[m], q_after[m]
+        up = node_0 if positive else node_1
+        upup = node_before if positive else node_after
+        down = node_1 if positive else node_0
+        out[m] = carrier[m] * koren_value(up, upup, down)
+
+
+@numba.njit(cache=True)
+def _flux_divergence_plane(out, x_up, x_low, y_up, y_low, z_up, z_low, ihx, ihy, ihz):
+    """out = sum_a (flux_a on the node's upper CV face - on its lower one) / h_a."""
+    for m in range(out.size):
+        out[m] = ((x_up[m] - x_low[m]) * ihx + (y_up[m] - y_low[m]) * ihy) + (z_up[m] - z_low[m]) * ihz
+
+
+@numba.njit(cache=True)
+def _density_update_plane(out, rho, d_rho, dt_s):
+    for m in range(out.size):
+        out[m] = rho[m] - dt_s * d_rho[m]
+
+
+@numba.njit(cache=True)
+def _normal_viscous_plane(out, mu_here, mu_down, u_up, u_here, u_down, ih_c):
+    """out = D_c(2 mu du_c/dx_c): the normal-stress part of f_visc."""
+    for m in range(out.size):
+        normal_here = 2.0 * mu_here[m] * (u_up[m] - u_here[m]) * ih_c
+        normal_down = 2.0 * mu_down[m] * (u_here[m] - u_down[m]) * ih_c
+        out[m] = (normal_here - normal_down) * ih_c
+
+
+@numba.njit(cache=True)
+def _shear_viscous_plane(out, tau_1_up, tau_1, ih_b1, tau_2_up, tau_2, ih_b2):
+    """out += D_b1(tau_c,b1) + D_b2(tau_c,b2): the shear-stress part of f_visc."""
+    for m in range(out.size):
+        out[m] = (out[m] + (tau_1_up[m] - tau_1[m]) * ih_b1) + (tau_2_up[m] - tau_2[m]) * ih_b2
+
+
+@numba.njit(cache=True)
+def _momentum_update_plane(out, rho, u_c, d_mom, f_visc, gravity_force, p_here, p_down, ih_c, dt_s):
+    for m in range(out.size):
+        grad_p = (p_here[m] - p_down[m]) * ih_c
+        out[m] = rho[m] * u_c[m] - dt_s * d_mom[m] + dt_s * (f_visc[m] + gravity_force[m] - grad_p)
+
+
+@numba.njit(cache=True)
+def _face_fluxes_plane(mass, mom, u_cv, rho, u_c, u_a, i, start, n, s, di, dj, dk, ci, cj, ck, koren):
+    """Mass and momentum fluxes U_a R[rho] and U_a R[rho] R[u_c] (advection.transport_momentum)
+    of the CV faces between node (i, c) and the node one step along axis a (offsets d = e_a),
+    for the run of flat plane indices c = start .. start + n - 1, c = j S + k with S = the
+    padded z-size s."""
+    plane = rho.shape[1] * s
+    shift = dj * s + dk          # flat offset of e_a within a plane
+    back = cj * s + ck           # flat offset of e_c within a plane
+    u_a_up = u_a[i + di].reshape(plane)
+    u_a_back = u_a[i + di - ci].reshape(plane)
+    _cv_velocity_plane(u_cv[:n], u_a_up[start + shift:start + shift + n],
+                       u_a_back[start + shift - back:start + shift - back + n])
+    _flux_plane(mass[:n], u_cv[:n], u_cv[:n], *_stencil_runs(rho, i, di, plane, start, shift, n), koren)
+    _flux_plane(mom[:n], mass[:n], u_cv[:n], *_stencil_runs(u_c, i, di, plane, start, shift, n), koren)
+
+
+@numba.njit(cache=True)
+def _stencil_runs(q, i, di, plane, start, shift, n):
+    """The runs of q at the nodes m - e_a, m, m + e_a, m + 2 e_a for the flat run
+    start .. start + n - 1 of x-plane i (shift: the flat offset of e_a within a plane)."""
+    return (q[i - di].reshape(plane)[start - shift:start - shift + n], q[i].reshape(plane)[start:start + n],
+            q[i + di].reshape(plane)[start + shift:start + shift + n],
+            q[i + 2 * di].reshape(plane)[start + 2 * shift:start + 2 * shift + n])
+
+
 def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressure, gravity_force, dt_s,
                     inv_h, koren, chunks, rho_new, momentum_new):
     """One forward-Euler momentum stage of one component c (solver._stage_momentum):
@@ -103,7 +167,17 @@ def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressu
     inv_h the inverse spacings (differences are multiplied by them: the same to round-off
     as the numpy twin's division); chunks the number of x-slabs the nodes are split into
     (one per thread).  The array arguments come chosen by the caller: selecting arrays
-    inside a kernel costs reference counting in its loops."""
+    inside a kernel costs reference counting in its loops.
+
+    Layout of the work: an x-plane at a time, each quantity summed over the plane's flat
+    index c = j S + k (S the padded z-size) from node (2, 2) to node (n1 - 3, n2 - 3) in
+    loops of one store and at most seven loads, which LLVM vectorises (the per-node form,
+    with ~40 loads a node, stayed scalar: 5 % of the memory roofline).  The run includes the
+    ghost columns k < 2 and k > n2 - 3 of the inner rows; their values are dropped and those
+    entries rewritten with rho and rho u.  Each CV-face flux is computed once: the y and z
+    fluxes of a plane as one run started a row (a node) early, so that the lower face of a
+    node is the upper face of the run entry S (1) before; the x fluxes of the plane's upper
+    faces are kept for the next plane."""
     ihx, ihy, ihz = inv_h
     ci, cj, ck = e_c
     ih_c = ihx * ci + ihy * cj + ihz * ck
@@ -112,54 +186,69 @@ def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressu
     ih_b1 = ihx * b1i + ihy * b1j + ihz * b1k
     ih_b2 = ihx * b2i + ihy * b2j + ihz * b2k
     n0, n1, n2 = rho.shape
+    s = n2
+    plane = n1 * s
+    start = 2 * s + 2                       # node (2, 2)
+    n = (n1 - 3) * s + (n2 - 2) - start     # up to node (n1 - 3, n2 - 3)
+    back_c = cj * s + ck
+    back_1 = b1j * s + b1k
+    back_2 = b2j * s + b2k
+    # The outer planes and rows (and, below, the ghost columns of the inner rows): rho and rho u.
     for i in prange(n0):
+        inner_plane = 2 <= i < n0 - 2
         for j in range(n1):
-            for k in range(n2):
-                rho_new[i, j, k] = rho[i, j, k]
-                momentum_new[i, j, k] = rho[i, j, k] * u_c[i, j, k]
-    # The nodes the stencil reaches.  Each CV-face flux serves the two nodes beside it: it is
-    # computed once, as the upper flux of the lower node, and kept for the upper node (in a
-    # scalar along z, a row along y, a plane along x).  The x-planes are split into `chunks`
-    # contiguous slabs, each starting with its own lower plane of fluxes.
+            if not (inner_plane and 2 <= j < n1 - 2):
+                for k in range(n2):
+                    rho_new[i, j, k] = rho[i, j, k]
+                    momentum_new[i, j, k] = rho[i, j, k] * u_c[i, j, k]
     lo, hi = 2, n0 - 2
     n_chunks = max(1, min(chunks, hi - lo))
     for chunk in prange(n_chunks):
         i_start = lo + (hi - lo) * chunk // n_chunks
         i_end = lo + (hi - lo) * (chunk + 1) // n_chunks
-        plane_mass = np.empty((n1, n2))
-        plane_mom = np.empty((n1, n2))
-        row_mass = np.empty(n2)
-        row_mom = np.empty(n2)
-        for j in range(2, n1 - 2):
-            for k in range(2, n2 - 2):
-                plane_mass[j, k], plane_mom[j, k] = _cv_fluxes(rho, u_c, u, i_start - 1, j, k, 1, 0, 0,
-                                                               ci, cj, ck, koren)
+        u_cv = np.empty(n + s)
+        mass_x_low, mom_x_low = np.empty(n), np.empty(n)
+        mass_x_up, mom_x_up = np.empty(n), np.empty(n)
+        mass_y, mom_y = np.empty(n + s), np.empty(n + s)
+        mass_z, mom_z = np.empty(n + 1), np.empty(n + 1)
+        d_rho, d_mom, f_visc = np.empty(n), np.empty(n), np.empty(n)
+        _face_fluxes_plane(mass_x_low, mom_x_low, u_cv, rho, u_c, u, i_start - 1, start, n, s, 1, 0, 0,
+                           ci, cj, ck, koren)
         for i in range(i_start, i_end):
-            for k in range(2, n2 - 2):
-                row_mass[k], row_mom[k] = _cv_fluxes(rho, u_c, v, i, 1, k, 0, 1, 0, ci, cj, ck, koren)
+            _face_fluxes_plane(mass_x_up, mom_x_up, u_cv, rho, u_c, u, i, start, n, s, 1, 0, 0, ci, cj, ck, koren)
+            _face_fluxes_plane(mass_y, mom_y, u_cv, rho, u_c, v, i, start - s, n + s, s, 0, 1, 0, ci, cj, ck, koren)
+            _face_fluxes_plane(mass_z, mom_z, u_cv, rho, u_c, w, i, start - 1, n + 1, s, 0, 0, 1, ci, cj, ck, koren)
+            rho_here = rho[i].reshape(plane)[start:start + n]
+            u_plane = u_c[i].reshape(plane)
+            u_here = u_plane[start:start + n]
+            _flux_divergence_plane(d_rho, mass_x_up, mass_x_low, mass_y[s:], mass_y[:n], mass_z[1:], mass_z[:n],
+                                   ihx, ihy, ihz)
+            _density_update_plane(rho_new[i].reshape(plane)[start:start + n], rho_here, d_rho, dt_s)
+            _flux_divergence_plane(d_mom, mom_x_up, mom_x_low, mom_y[s:], mom_y[:n], mom_z[1:], mom_z[:n],
+                                   ihx, ihy, ihz)
+            u_down = u_c[i - ci].reshape(plane)
+            mu_down = mu[i - ci].reshape(plane)
+            _normal_viscous_plane(f_visc, mu[i].reshape(plane)[start:start + n],
+                                  mu_down[start - back_c:start - back_c + n],
+                                  u_c[i + ci].reshape(plane)[start + back_c:start + back_c + n], u_here,
+                                  u_down[start - back_c:start - back_c + n], ih_c)
+            tau_1_up = tau_1[i + b1i].reshape(plane)
+            tau_2_up = tau_2[i + b2i].reshape(plane)
+            _shear_viscous_plane(f_visc, tau_1_up[start + back_1:start + back_1 + n],
+                                 tau_1[i].reshape(plane)[start:start + n], ih_b1,
+                                 tau_2_up[start + back_2:start + back_2 + n],
+                                 tau_2[i].reshape(plane)[start:start + n], ih_b2)
+            p_down = pressure[i - ci].reshape(plane)
+            _momentum_update_plane(momentum_new[i].reshape(plane)[start:start + n], rho_here, u_here, d_mom, f_visc,
+                                   gravity_force[i].reshape(plane)[start:start + n],
+                                   pressure[i].reshape(plane)[start:start + n],
+                                   p_down[start - back_c:start - back_c + n], ih_c, dt_s)
             for j in range(2, n1 - 2):
-                mass_z, mom_z = _cv_fluxes(rho, u_c, w, i, j, 1, 0, 0, 1, ci, cj, ck, koren)
-                for k in range(2, n2 - 2):
-                    mass_x_up, mom_x_up = _cv_fluxes(rho, u_c, u, i, j, k, 1, 0, 0, ci, cj, ck, koren)
-                    mass_y_up, mom_y_up = _cv_fluxes(rho, u_c, v, i, j, k, 0, 1, 0, ci, cj, ck, koren)
-                    mass_z_up, mom_z_up = _cv_fluxes(rho, u_c, w, i, j, k, 0, 0, 1, ci, cj, ck, koren)
-                    d_rho = ((mass_x_up - plane_mass[j, k]) * ihx + (mass_y_up - row_mass[k]) * ihy
-                             + (mass_z_up - mass_z) * ihz)
-                    d_mom = ((mom_x_up - plane_mom[j, k]) * ihx + (mom_y_up - row_mom[k]) * ihy
-                             + (mom_z_up - mom_z) * ihz)
-                    plane_mass[j, k], plane_mom[j, k] = mass_x_up, mom_x_up
-                    row_mass[k], row_mom[k] = mass_y_up, mom_y_up
-                    mass_z, mom_z = mass_z_up, mom_z_up
-                    normal_here = 2.0 * mu[i, j, k] * (u_c[i + ci, j + cj, k + ck] - u_c[i, j, k]) * ih_c
-                    normal_down = 2.0 * mu[i - ci, j - cj, k - ck] * (u_c[i, j, k] - u_c[i - ci, j - cj, k - ck]) * ih_c
-                    f_visc = ((normal_here - normal_down) * ih_c
-                              + (tau_1[i + b1i, j + b1j, k + b1k] - tau_1[i, j, k]) * ih_b1
-                              + (tau_2[i + b2i, j + b2j, k + b2k] - tau_2[i, j, k]) * ih_b2)
-                    rho_here = rho[i, j, k]
-                    grad_p = (pressure[i, j, k] - pressure[i - ci, j - cj, k - ck]) * ih_c
-                    rho_new[i, j, k] = rho_here - dt_s * d_rho
-                    momentum_new[i, j, k] = (rho_here * u_c[i, j, k] - dt_s * d_mom
-                                             + dt_s * (f_visc + gravity_force[i, j, k] - grad_p))
+                for k in (0, 1, n2 - 2, n2 - 1):
+                    rho_new[i, j, k] = rho[i, j, k]
+                    momentum_new[i, j, k] = rho[i, j, k] * u_c[i, j, k]
+            mass_x_low, mass_x_up = mass_x_up, mass_x_low
+            mom_x_low, mom_x_up = mom_x_up, mom_x_low
 
 
 @numba.njit(cache=True)

@@ -86,7 +86,7 @@ def koren_numpy(q, u_cv, axis):
 
 
 def momentum_stage(velocity, rho_face, pressure, mu_cell, gravity_force, dt_s, spacing_m, limiter):
-    """One forward-Euler momentum stage for the three components, fused in one numba pass
+    """One forward-Euler momentum stage for the three components, fused in one numba kernel
     per component (_step_kernels.momentum_stage): the advection of (rho_f, rho_f u) below,
     plus dt times the viscous force (viscous.viscous_force with mu_cell), gravity_force and
     -grad p.  Returns (rho_face_new, momentum_new), lists over components, padded arrays
