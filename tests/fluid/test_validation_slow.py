@@ -107,7 +107,16 @@ def test_laminar_film_on_the_slope():
                    "limiter (koren or central) makes no difference; cause not found yet")
 def test_still_water_round_off_does_not_grow():
     """Still water as in test_free_surface.py, run 10 s: round-off must not grow (|u| at 10 s
-    below 10x its value at 1 s and below 1e-10 m/s)."""
+    below 10x its value at 1 s and below 1e-10 m/s).
+
+    What is known of the growing mode (measured 2026-12-12, growth rate of max |u| between 3 and
+    11 s): it does not depend on the time step (+0.88, +0.95, +0.96 /s at dt = 0.030 (the stable
+    limit), 0.010, 0.003 s), so it is a property of the spatial scheme; it lives in the air just
+    above the interface (|u| ~1e-9 m/s in the three air cells, ~1e-11 in the water at 12 s) and
+    hardly feels viscosity (air viscosity x10 alone: +1.02 /s, water x10 alone: +0.75 /s), as an
+    irrotational gravity-wave-like motion would not; with donor-cell VOF everywhere (no THINC)
+    it grows at +0.36 /s; with air at 100 kg/m^3 at +0.68 /s; with the surface on a cell face
+    (no interface cell) at about +0.4 /s, unevenly."""
     from fluid.boundary import NoSlipWall
     grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
     solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -9.81))
