@@ -318,6 +318,73 @@ def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux):
                 phi_new[i, j, k] = min(max(value, 0.0), 1.0)
 
 
+def _face_means(rho, rho_fluid, gravity, axis, rho_face, rho_fluid_face, gravity_force):
+    """The cell densities averaged onto the faces normal to `axis` (stencils.avg_bwd: padded
+    index 0 along the axis, which has no lower cell, gets half its own cell's value, a ghost
+    refilled before use) and the gravity force density rho_fluid_face * gravity on them."""
+    n0, n1, n2 = rho.shape
+    di, dj, dk = _unit(axis)
+    for i in prange(n0):
+        for j in range(n1):
+            for k in range(n2):
+                if i - di < 0 or j - dj < 0 or k - dk < 0:
+                    low, low_fluid = 0.0, 0.0
+                else:
+                    low, low_fluid = rho[i - di, j - dj, k - dk], rho_fluid[i - di, j - dj, k - dk]
+                rho_face[i, j, k] = 0.5 * (rho[i, j, k] + low)
+                fluid = 0.5 * (rho_fluid[i, j, k] + low_fluid)
+                rho_fluid_face[i, j, k] = fluid
+                gravity_force[i, j, k] = fluid * gravity
+
+
+def _heun_mean(rho_start, rho_stage, out):
+    """out = (rho_start + rho_stage) / 2: the face density that ends the Heun step."""
+    n0, n1, n2 = out.shape
+    for i in prange(n0):
+        for j in range(n1):
+            for k in range(n2):
+                out[i, j, k] = 0.5 * (rho_start[i, j, k] + rho_stage[i, j, k])
+
+
+def _heun_velocity(rho_start, u_start, momentum_stage, rho_end, out):
+    """out = (rho_start u_start + (rho u) of the second stage) / 2 / rho_end: the velocity
+    that ends the Heun step, before its projection."""
+    n0, n1, n2 = out.shape
+    for i in prange(n0):
+        for j in range(n1):
+            for k in range(n2):
+                out[i, j, k] = (0.5 * (rho_start[i, j, k] * u_start[i, j, k] + momentum_stage[i, j, k])
+                                / rho_end[i, j, k])
+
+
+def _non_finite_sum(q):
+    """0 when every entry of q is finite, NaN otherwise (an inf or NaN times 0 is NaN): a
+    reduction LLVM vectorises, unlike a test per entry with an early exit."""
+    n0, n1, n2 = q.shape
+    total = 0.0
+    for i in prange(n0):
+        for j in range(n1):
+            for k in range(n2):
+                total += 0.0 * q[i, j, k]
+    return total
+
+
+def _minimum(q):
+    """The smallest entry of q (+inf for an empty array; NaN entries are skipped)."""
+    n0, n1, n2 = q.shape
+    smallest = math.inf
+    for i in prange(n0):
+        for j in range(n1):
+            for k in range(n2):
+                smallest = min(smallest, q[i, j, k])
+    return smallest
+
+
+def all_finite(q):
+    """True when every entry of the 3-D array q is finite (one pass, no temporaries)."""
+    return kernels().non_finite_sum(q) == 0.0
+
+
 def _cell_properties(phi, alpha, rho_solid, rho_water, rho_air, mu_water, mu_air, mu_solid, rho, rho_fluid, mu):
     """Mixture rho, fluid-phase rho and mu per cell (solver module doc)."""
     n0, n1, n2 = phi.shape
@@ -466,10 +533,12 @@ def _stable_dt_rates(u, v, w, forced_x, forced_y, forced_z, solid_x, solid_y, so
                 nu[i, j, k] = value
 
 
-_KERNELS = ("edge_stresses", "momentum_stage", "vof_sweep", "cell_properties", "solid_on_faces", "forcing",
-            "solid_force_axis", "divergence", "project_axis", "stable_dt_rates")
-SERIAL = KernelSet(globals(), _KERNELS, parallel=False)
-PARALLEL = KernelSet(globals(), _KERNELS, parallel=True)
+_KERNELS = ("edge_stresses", "momentum_stage", "vof_sweep", "face_means", "heun_mean", "heun_velocity",
+            "non_finite_sum", "minimum", "cell_properties", "solid_on_faces", "forcing", "solid_force_axis",
+            "divergence", "project_axis", "stable_dt_rates")
+_REASSOCIATING = ("non_finite_sum",)
+SERIAL = KernelSet(globals(), _KERNELS, parallel=False, reassociating=_REASSOCIATING)
+PARALLEL = KernelSet(globals(), _KERNELS, parallel=True, reassociating=_REASSOCIATING)
 
 
 def kernels():

@@ -71,6 +71,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from fluid import _pressure_kernels as kernels
+from fluid._step_kernels import all_finite, kernels as step_kernels
 from fluid.parallel import import_mpi
 
 _SIDES = ("x-", "x+", "y-", "y+", "z-", "z+")
@@ -729,7 +730,7 @@ class PressureSolver:
             view[0] = 1.0
         if plus == "wall":
             view[-1] = 1.0
-        if not np.all(np.isfinite(beta)) or np.any(beta <= 0.0):
+        if not (all_finite(beta) and step_kernels().minimum(beta) > 0.0):
             raise ValueError(f"{name} must be finite and > 0 on all non-wall faces")
         if minus == "periodic" and plus == "periodic":
             if not np.allclose(view[0], view[-1], rtol=1e-10, atol=0.0):
@@ -780,6 +781,6 @@ def _check_array(name, value, expected_shape):
     array = np.asarray(value, dtype=np.float64)
     if array.shape != expected_shape:
         raise ValueError(f"{name} must have shape {expected_shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not all_finite(array):
         raise ValueError(f"{name} contains non-finite values")
     return np.ascontiguousarray(array)

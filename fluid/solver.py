@@ -49,12 +49,11 @@ import numpy as np
 
 from . import advection
 from ._builds import threaded
-from ._step_kernels import kernels
+from ._step_kernels import all_finite, kernels
 from .boundary import GhostFiller, Periodic
 from .grid import CENTRE, GHOST_LAYERS
 from .parallel import SlabDecomposition
 from .pressure import PressureSolver, PressureNotConverged
-from .stencils import avg_bwd
 from .viscous import smagorinsky_viscosity, SMAGORINSKY_CONSTANT
 
 
@@ -356,9 +355,7 @@ class FluidSolver:
         rho_c, rho_fluid_c, mu_c = self._cell_properties(self._phi, self._alpha_s, self._rho_solid)
         # Face densities get ghosts like every advected field: the transport's limited stencil
         # reads two faces beyond a slab's first face (at a cut, those are the neighbour's faces).
-        rho_face = [self.ghosts.fill_face_scalar(avg_bwd(rho_c, a), a) for a in range(3)]
-        rho_fluid_face = [avg_bwd(rho_fluid_c, a) for a in range(3)]
-        gravity_force = [rho_fluid_face[a] * self.gravity_ms2[a] for a in range(3)]
+        rho_face, rho_fluid_face, gravity_force = self._face_means(rho_c, rho_fluid_c)
         alpha_face, u_solid_face, forced_face = self._solid_on_faces()
         velocity0 = self._stage_forcing(forced_face, u_solid_face)
         p0 = self._pressure_field
@@ -368,9 +365,7 @@ class FluidSolver:
         p1 = p0 + dp1
 
         rho2, mom2 = self._stage_momentum(velocity1, rho1, p1, mu_c, rho_c, gravity_force, dt_s)
-        rho_end = [self.ghosts.fill_face_scalar(0.5 * (r0 + r2), a)
-                   for a, (r0, r2) in enumerate(zip(rho_face, rho2))]
-        velocity2 = [0.5 * (r0 * u0 + m2) / re for r0, u0, m2, re in zip(rho_face, velocity0, mom2, rho_end)]
+        rho_end, velocity2 = self._heun_end(rho_face, velocity0, rho2, mom2)
         dp2, info2 = self._stage_projection(velocity2, rho_end, dt_s, n, "2")
         p2 = p1 + dp2
         self.ghosts.fill_centre(p2, "pressure")
@@ -500,6 +495,32 @@ class FluidSolver:
             self.ghosts.fill_face_scalar(rho_new[a], a)
         return rho_new, momentum
 
+    def _face_means(self, rho_c, rho_fluid_c):
+        """Per axis: the mixture density on the faces (ghosts filled like every advected field:
+        the transport's limited stencil reads two faces beyond a slab's first face, at a cut the
+        neighbour's), the fluid-phase density on them and its gravity force density."""
+        rho_face, rho_fluid_face, gravity_force = [], [], []
+        for a in range(3):
+            face, fluid, gravity = (np.empty_like(rho_c) for _ in range(3))
+            kernels().face_means(rho_c, rho_fluid_c, float(self.gravity_ms2[a]), a, face, fluid, gravity)
+            rho_face.append(self.ghosts.fill_face_scalar(face, a))
+            rho_fluid_face.append(fluid)
+            gravity_force.append(gravity)
+        return rho_face, rho_fluid_face, gravity_force
+
+    def _heun_end(self, rho_face, velocity0, rho2, mom2):
+        """The Heun average that ends the step: rho_end = (rho^n + rho**) / 2 (ghosts filled) and
+        u = (rho^n u^n + (rho u)**) / 2 / rho_end, before the last projection."""
+        rho_end, velocity = [], []
+        for a in range(3):
+            rho = np.empty_like(rho_face[a])
+            kernels().heun_mean(rho_face[a], rho2[a], rho)
+            rho_end.append(self.ghosts.fill_face_scalar(rho, a))
+            u = np.empty_like(rho)
+            kernels().heun_velocity(rho_face[a], velocity0[a], mom2[a], rho_end[a], u)
+            velocity.append(u)
+        return rho_end, velocity
+
     def _stage_forcing(self, alpha_face, u_solid_face):
         """Direct forcing: u <- (1 - alpha_f) u + alpha_f u_s,f on every face."""
         velocity = [np.empty_like(self._velocity[a]) for a in range(3)]
@@ -520,7 +541,7 @@ class FluidSolver:
         rhs = self._divergence(velocity)[interior] / dt_s
         d = self.decomposition
         message = None
-        if not np.all(np.isfinite(rhs)):
+        if not all_finite(rhs):
             cell = d.global_cell(np.argwhere(~np.isfinite(rhs))[0])
             message = (f"step {step}, projection {stage}: the velocity divergence is not "
                        f"finite at cell {cell}; state kept at t = {self.time_s:.6g} s")
@@ -567,9 +588,8 @@ class FluidSolver:
         message = None
         for name, field, location in fields:
             inner = field[self.grid.interior(location)]
-            bad = ~np.isfinite(inner)
-            if np.any(bad):
-                index = self.decomposition.global_cell(np.argwhere(bad)[0])
+            if not all_finite(inner):
+                index = self.decomposition.global_cell(np.argwhere(~np.isfinite(inner))[0])
                 message = (f"step {step}: {name} is not finite at index {index} "
                            f"(location {'cell' if location is CENTRE else 'face'}); state kept at "
                            f"t = {self.time_s:.6g} s")

@@ -117,6 +117,18 @@ def test_small_stage_kernels_match_the_numpy_they_replaced(build):
         k.project_axis(velocity[a], rho_face, dp, 1e-3, 0.1, a, out)
         assert np.array_equal(out, velocity[a] - 1e-3 / rho_face * diff_bwd(dp, a) / 0.1)
 
+        # The face densities and gravity (stencils.avg_bwd) and the Heun average that ends a step.
+        face, fluid_face, gravity = (np.empty(SHAPE) for _ in range(3))
+        k.face_means(rho, rho_fluid, -9.81, a, face, fluid_face, gravity)
+        assert np.array_equal(face, avg_bwd(rho, a))
+        assert np.array_equal(fluid_face, avg_bwd(rho_fluid, a))
+        assert np.array_equal(gravity, avg_bwd(rho_fluid, a) * -9.81)
+        rho_stage, momentum_stage, rho_end = rng.uniform(1.0, 1000.0, size=SHAPE), rng.normal(size=SHAPE), np.empty(SHAPE)
+        k.heun_mean(rho_face, rho_stage, rho_end)
+        assert np.array_equal(rho_end, 0.5 * (rho_face + rho_stage))
+        k.heun_velocity(rho_face, velocity[a], momentum_stage, rho_end, out)
+        assert np.array_equal(out, 0.5 * (rho_face * velocity[a] + momentum_stage) / rho_end)
+
     h = (0.1, 0.2, 0.15)
     out = np.empty(SHAPE)
     k.divergence(*velocity, *h, out)
@@ -181,3 +193,22 @@ def test_pipelined_smoother_equals_separate_colour_passes(shape, sweeps, order):
     got = p_pad.copy()
     pressure_kernels.smooth_pipelined(got, *planes, np.array(order * sweeps, dtype=np.int64))
     assert np.array_equal(got, expected)
+
+
+@BUILDS
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_finite_and_minimum_checks_find_one_bad_entry_anywhere(monkeypatch, build, bad):
+    """all_finite (a 0 * q sum, NaN iff some entry is not finite) against np.isfinite, with one
+    bad entry at every position of a small array and of a strided view; minimum against np.min."""
+    monkeypatch.setattr(step_kernels, "kernels", lambda: build)
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(4, 3, 5)) * 1e300       # huge but finite values must pass
+    assert step_kernels.all_finite(q)
+    assert build.minimum(q) == np.min(q)
+    for index in np.ndindex(q.shape):
+        trial = q.copy()
+        trial[index] = bad
+        assert not step_kernels.all_finite(trial)
+        assert not step_kernels.all_finite(trial[:, ::-1, :])
+    view = q[1:3, :, 1:4]
+    assert step_kernels.all_finite(view) and build.minimum(view) == np.min(view)
