@@ -73,11 +73,11 @@ def _cv_velocity_plane(out, u_a, u_a_back):
 @numba.njit(cache=True, error_model="numpy")
 def _flux_plane(out, carrier, u_cv, q_before, q0, q1, q_after, koren):
     """out = carrier * R[q] over a flat run of faces, R the upwind-biased value between nodes
-    0 and 1 (upwind chosen by the sign of u_cv; Koren or the central mean): the mass flux with carrier
-    u_cv and q = rho, the momentum flux with carrier the mass flux and q = u_c.  One store and
-    six loads, all four nodes loaded and the upwind ones then selected: a loop LLVM vectorises
-    (it does not when a load depends on the flow direction; error_model numpy: no zero check
-    on the limiter's division by 3)."""
+    0 and 1 (upwind by the sign of u_cv; Koren, or the central mean): the mass flux with
+    carrier u_cv and q = rho, the momentum flux with carrier the mass flux and q = u_c.  One
+    store and six loads, all four nodes loaded and the upwind ones then selected: a loop LLVM
+    vectorises (it does not when a load depends on the flow direction; error_model numpy: no
+    zero check on the limiter's division by 3)."""
     if not koren:
         for m in range(out.size):
             out[m] = carrier[m] * (0.5 * (q0[m] + q1[m]))
@@ -100,6 +100,7 @@ def _flux_divergence_plane(out, x_up, x_low, y_up, y_low, z_up, z_low, ihx, ihy,
 
 @numba.njit(cache=True)
 def _density_update_plane(out, rho, d_rho, dt_s):
+    """out = rho - dt D(mass flux)."""
     for m in range(out.size):
         out[m] = rho[m] - dt_s * d_rho[m]
 
@@ -122,6 +123,7 @@ def _shear_viscous_plane(out, tau_1_up, tau_1, ih_b1, tau_2_up, tau_2, ih_b2):
 
 @numba.njit(cache=True)
 def _momentum_update_plane(out, rho, u_c, d_mom, f_visc, gravity_force, p_here, p_down, ih_c, dt_s):
+    """out = rho u - dt D(momentum flux) + dt (f_visc + f_gravity - D_c p / h_c)."""
     for m in range(out.size):
         grad_p = (p_here[m] - p_down[m]) * ih_c
         out[m] = rho[m] * u_c[m] - dt_s * d_mom[m] + dt_s * (f_visc[m] + gravity_force[m] - grad_p)
@@ -219,8 +221,7 @@ def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressu
             _face_fluxes_plane(mass_y, mom_y, u_cv, rho, u_c, v, i, start - s, n + s, s, 0, 1, 0, ci, cj, ck, koren)
             _face_fluxes_plane(mass_z, mom_z, u_cv, rho, u_c, w, i, start - 1, n + 1, s, 0, 0, 1, ci, cj, ck, koren)
             rho_here = rho[i].reshape(plane)[start:start + n]
-            u_plane = u_c[i].reshape(plane)
-            u_here = u_plane[start:start + n]
+            u_here = u_c[i].reshape(plane)[start:start + n]
             _flux_divergence_plane(d_rho, mass_x_up, mass_x_low, mass_y[s:], mass_y[:n], mass_z[1:], mass_z[:n],
                                    ihx, ihy, ihz)
             _density_update_plane(rho_new[i].reshape(plane)[start:start + n], rho_here, d_rho, dt_s)

@@ -353,8 +353,6 @@ class FluidSolver:
                                  f"{dt_limit:.6e} s set by cell {cell}")
 
         rho_c, rho_fluid_c, mu_c = self._cell_properties(self._phi, self._alpha_s, self._rho_solid)
-        # Face densities get ghosts like every advected field: the transport's limited stencil
-        # reads two faces beyond a slab's first face (at a cut, those are the neighbour's faces).
         rho_face, rho_fluid_face, gravity_force = self._face_means(rho_c, rho_fluid_c)
         alpha_face, u_solid_face, forced_face = self._solid_on_faces()
         velocity0 = self._stage_forcing(forced_face, u_solid_face)
