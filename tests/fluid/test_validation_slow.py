@@ -116,7 +116,14 @@ def test_still_water_round_off_does_not_grow():
     hardly feels viscosity (air viscosity x10 alone: +1.02 /s, water x10 alone: +0.75 /s), as an
     irrotational gravity-wave-like motion would not; with donor-cell VOF everywhere (no THINC)
     it grows at +0.36 /s; with air at 100 kg/m^3 at +0.68 /s; with the surface on a cell face
-    (no interface cell) at about +0.4 /s, unevenly."""
+    (no interface cell) at about +0.4 /s, unevenly.  The driver is water "mist" in the air cells
+    (phi ~1e-11, put there by the VOF flux out of the interface cell, which THINC's smooth
+    profile lets through the upper face before the interface reaches it): setting phi < 1e-6 to
+    0 after every step stops the growth (|u| 9e-16 m/s at 3 s, 5e-16 at 11 s), doing the same to
+    1 - phi on the water side does not (+1.06 /s); a sharper THINC profile slows it (beta 3.5 /
+    7 / 14: +0.88 / +0.52 / +0.40 /s) without stopping it.  A cure: fluxes that let no water
+    into an empty cell before the interface reaches the face (geometric PLIC fluxes, as in
+    Weymouth & Yue's own scheme), or a conservative clean-up of the mist."""
     from fluid.boundary import NoSlipWall
     grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
     solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -9.81))
