@@ -272,10 +272,25 @@ def thinc_value(phi_up, gamma, courant):
     return min(max(integral, lower), upper)
 
 
+@numba.njit(cache=True)
+def _normal_weight(phi, i, j, k, axis):
+    """WLIC weight of `axis` in cell (i, j, k): |n_axis| / (|n_x| + |n_y| + |n_z|), n the
+    central-difference gradient of phi (Yokoi 2007, JCP 226, 1985).  Neighbours beyond the
+    padded box are taken from the cell itself (those cells are ghosts, refilled)."""
+    n0, n1, n2 = phi.shape
+    gx = abs(phi[min(i + 1, n0 - 1), j, k] - phi[max(i - 1, 0), j, k])
+    gy = abs(phi[i, min(j + 1, n1 - 1), k] - phi[i, max(j - 1, 0), k])
+    gz = abs(phi[i, j, min(k + 1, n2 - 1)] - phi[i, j, max(k - 1, 0)])
+    g_axis = gx if axis == 0 else (gy if axis == 1 else gz)
+    return g_axis / (gx + gy + gz)
+
+
 def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux):
     """One Weymouth-Yue sweep (advection.vof_sweep): flux[m] across the face between cells
-    m and m+1 (THINC where the upwind cell holds a monotone interface, donor cell
-    elsewhere), then phi_new = clip(phi - D(flux) + c D(nu), 0, 1)."""
+    m and m+1 (where the upwind cell holds a monotone interface along the axis: the WLIC
+    blend of the flux across that interface (THINC, or the donor-acceptor bound when the
+    downwind cell is empty or full) with the donor-cell flux; donor cell elsewhere), then
+    phi_new = clip(phi - D(flux) + c D(nu), 0, 1)."""
     n0, n1, n2 = phi.shape
     di, dj, dk = _unit(axis)
     n_axis = phi.shape[axis]
@@ -294,12 +309,23 @@ def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux):
                 else:
                     up, before, after = after_face, phi[i + 2 * di, j + 2 * dj, k + 2 * dk], here
                 courant = abs(courant_signed)
+                donor = up * courant
                 interface = (after - up) * (up - before) > 0.0 and THINC_EPS < up < 1.0 - THINC_EPS
-                if interface:
-                    gamma = 1.0 if after - before >= 0.0 else -1.0
-                    value = thinc_value(up, gamma, courant)
+                if not interface:
+                    value = donor
                 else:
-                    value = up * courant
+                    if after <= THINC_EPS:          # into an empty cell: the donor-acceptor bound
+                        across = max(0.0, courant - (1.0 - up))
+                    elif after >= 1.0 - THINC_EPS:  # into a full cell
+                        across = min(courant, up)
+                    else:
+                        gamma = 1.0 if after - before >= 0.0 else -1.0
+                        across = thinc_value(up, gamma, courant)
+                    if courant_signed >= 0.0:
+                        weight = _normal_weight(phi, i, j, k, axis)
+                    else:
+                        weight = _normal_weight(phi, i + di, j + dj, k + dk, axis)
+                    value = weight * across + (1.0 - weight) * donor
                 if courant_signed > 0.0:
                     flux[i, j, k] = value
                 elif courant_signed < 0.0:

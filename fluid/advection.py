@@ -25,13 +25,25 @@ Water fraction.  Operator-split, one direction per sweep, after Weymouth & Yue (
 
 which keeps sum(phi) exact (the c-terms cancel against div u = 0 over the three sweeps)
 and 0 <= phi <= 1 when every face flux F lies in [max(0, |nu| - (1 - phi_up)), min(|nu|, phi_up)]
-and |nu| <= 1/2.  The face flux F is THINC (Xiao, Honma & Kono 2005, IJNMF 48): inside the
-upwind cell phi is the hyperbolic tangent 0.5 (1 + g tanh(beta (x - x_j))) whose mean is the
-cell value; F is its integral over the part of the cell that crosses the face.  THINC was
-chosen over directional PLIC because it is one closed-form 1D flux per face (no interface
-normal, no plane-cube volume inversion), has exactly the flux bounds above, and keeps an
-interface within about two cells with beta = 3.5.  The sweep order cycles x-y-z, y-z-x,
-z-x-y over steps to avoid a directional bias.
+and |nu| <= 1/2.  Where the upwind cell holds an interface that is monotone along the sweep,
+the face flux is the WLIC blend (Yokoi 2007, JCP 226) F = w F_across + (1 - w) phi_up |nu|,
+w = |n_a| / (|n_x| + |n_y| + |n_z|) from the central-difference normal n of phi in the upwind
+cell: the flux across an interface facing the sweep, F_across, weighted by how much the
+interface faces it, and the donor-cell flux (exact for an interface along the sweep) for the
+rest.  F_across is THINC (Xiao, Honma & Kono 2005, IJNMF 48): inside the upwind cell phi is
+the hyperbolic tangent 0.5 (1 + g tanh(beta (x - x_j))) whose mean is the cell value, and
+F_across its integral over the part of the cell that crosses the face; except into an empty
+(full) downwind cell, where it is the lower (upper) flux bound above, the donor-acceptor rule
+of Hirt & Nichols (1981): no water enters an empty cell, and no air a full one, before the
+interface reaches the face.  Every blend stays within the bounds.  Both corrections remove
+spurious currents that the plain THINC flux drove in still water: water leaking into the air
+above the interface (THINC's smooth profile reaches the upper face), and THINC switched on
+along a flat surface by round-off differences between its cells (an anti-diffusion of the
+surface height); tests/fluid/test_validation_slow.py has the measurements.  THINC was chosen
+over directional PLIC because it is one closed-form 1D flux per face (no plane-cube volume
+inversion), has exactly the flux bounds above, and keeps an interface within about two cells
+with beta = 3.5.  The sweep order cycles x-y-z, y-z-x, z-x-y over steps to avoid a
+directional bias.
 """
 import numba
 import numpy as np
@@ -185,10 +197,32 @@ def vof_sweep_numpy(phi, full_indicator, u_axis, axis, dt_s, spacing_m):
     monotone = (phi_after - phi_up) * (phi_up - phi_before) > 0.0
     interface = monotone & (phi_up > THINC_EPS) & (phi_up < 1.0 - THINC_EPS)
     courant = np.abs(courant_signed)
-    flux = np.where(interface, thinc_flux(phi_up, gamma, courant), phi_up * courant)
+    into_empty = phi_after <= THINC_EPS
+    into_full = phi_after >= 1.0 - THINC_EPS
+    bounded = np.where(into_empty, np.maximum(0.0, courant - (1.0 - phi_up)), np.minimum(courant, phi_up))
+    across = np.where(into_empty | into_full, bounded, thinc_flux(phi_up, gamma, courant))
+    weight_here = normal_weight_numpy(phi, axis)
+    weight = np.where(positive, weight_here, shift_up(weight_here, axis))
+    donor = phi_up * courant
+    flux = np.where(interface, weight * across + (1.0 - weight) * donor, donor)
     flux = np.sign(courant_signed) * flux
     phi_new = phi - diff_bwd(flux, axis) + full_indicator * diff_bwd(courant_signed, axis)
     return np.clip(phi_new, 0.0, 1.0), flux
+
+
+def normal_weight_numpy(phi, axis):
+    """WLIC weight |n_axis| / (|n_x| + |n_y| + |n_z|) per cell, n the central-difference
+    gradient of phi, the cells beyond the padded box taken as the cell itself (the twin of
+    _step_kernels._normal_weight; NaN where phi is uniform around the cell, never used there)."""
+    padded = np.pad(phi, 1, mode="edge")
+    inner = tuple(slice(1, -1) for _ in range(3))
+    gradients = []
+    for a in range(3):
+        up, down = list(inner), list(inner)
+        up[a], down[a] = slice(2, None), slice(None, -2)
+        gradients.append(np.abs(padded[tuple(up)] - padded[tuple(down)]))
+    with np.errstate(invalid="ignore"):
+        return gradients[axis] / (gradients[0] + gradients[1] + gradients[2])
 
 
 def sweep_order(step_index):

@@ -18,7 +18,7 @@ One step, in order (Basilisk-like stages; each is a method below):
                 advection of (rho_f, rho_f u) with the same fluxes (advection.py),
                 viscous stress divergence (+ Smagorinsky), gravity, minus grad p^n (incremental
                 pressure), and projection;
- 4. vof:        advance phi with u^{n+1} (Weymouth & Yue split THINC, conservative, bounded);
+ 4. vof:        advance phi with u^{n+1} (Weymouth & Yue split sweeps, WLIC-weighted THINC fluxes, conservative, bounded);
  5. solid force: the force density the fluid puts on the solid in each cell.
 
 Gravity acts on the FLUID phases only, with force density (phi rho_w + (1 - phi) rho_a) g on

@@ -100,37 +100,41 @@ def test_laminar_film_on_the_slope():
     assert abs(film_mean_velocity_error(8)) < 0.02
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="round-off perturbations of a still surface in mid-cell grow: "
-                   "max |u| 1.6e-13 m/s at 1 s, 2e-9 at 10 s, 2e-7 at 14 s (e-folding ~0.8 s), "
-                   "2 cm cells, water/air viscosities; with 10x viscosities they decay; the "
-                   "limiter (koren or central) makes no difference; cause not found yet")
-def test_still_water_round_off_does_not_grow():
-    """Still water as in test_free_surface.py, run 10 s: round-off must not grow (|u| at 10 s
-    below 10x its value at 1 s and below 1e-10 m/s).
-
-    What is known of the growing mode (measured 2026-12-12, growth rate of max |u| between 3 and
-    11 s): it does not depend on the time step (+0.88, +0.95, +0.96 /s at dt = 0.030 (the stable
-    limit), 0.010, 0.003 s), so it is a property of the spatial scheme; it lives in the air just
-    above the interface (|u| ~1e-9 m/s in the three air cells, ~1e-11 in the water at 12 s) and
-    hardly feels viscosity (air viscosity x10 alone: +1.02 /s, water x10 alone: +0.75 /s), as an
-    irrotational gravity-wave-like motion would not; with donor-cell VOF everywhere (no THINC)
-    it grows at +0.36 /s; with air at 100 kg/m^3 at +0.68 /s; with the surface on a cell face
-    (no interface cell) at about +0.4 /s, unevenly.  The driver is water "mist" in the air cells
-    (phi ~1e-11, put there by the VOF flux out of the interface cell, which THINC's smooth
-    profile lets through the upper face before the interface reaches it): setting phi < 1e-6 to
-    0 after every step stops the growth (|u| 9e-16 m/s at 3 s, 5e-16 at 11 s), doing the same to
-    1 - phi on the water side does not (+1.06 /s); a sharper THINC profile slows it (beta 3.5 /
-    7 / 14: +0.88 / +0.52 / +0.40 /s) without stopping it.  A cure: fluxes that let no water
-    into an empty cell before the interface reaches the face (geometric PLIC fluxes, as in
-    Weymouth & Yue's own scheme), or a conservative clean-up of the mist."""
+def _still_water_max_speed(surface_in_cell, duration_s):
+    """Largest max |u| over a run of still water (the tank of test_free_surface.py: 6 x 4 x 14
+    cells of 2 cm, closed, water/air), the surface the given fraction up its cell."""
     from fluid.boundary import NoSlipWall
     grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
     solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -9.81))
     z_low = grid.face_positions_m(2)[:-1]
-    solver.set_phi(np.broadcast_to(np.clip((0.21 - z_low) / 0.02, 0, 1), grid.shape).copy())
-    while solver.time_s < 1.0:
-        early = solver.step().max_velocity_ms
-    while solver.time_s < 10.0:
-        late = solver.step().max_velocity_ms
-    assert late < max(10 * early, 1e-14) and late < 1e-10, (early, late)
+    level_m = 0.20 + 0.02 * surface_in_cell
+    solver.set_phi(np.broadcast_to(np.clip((level_m - z_low) / 0.02, 0, 1), grid.shape).copy())
+    largest = 0.0
+    while solver.time_s < duration_s:
+        largest = max(largest, solver.step().max_velocity_ms)
+    return largest
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface_in_cell", [0.25, 0.5, 0.75])
+def test_still_water_round_off_does_not_grow(surface_in_cell):
+    """Still water for 60 s: round-off must not grow into a current (max |u| below 1e-10 m/s
+    throughout).  Round-off alone adds about 3e-14 m/s per second here (1e-15 m/s at 1 s,
+    6e-13 at 31 s, 1.9e-12 at 71 s, measured for the mid-cell surface); an exponential mode
+    growing faster than about 0.2 /s from the 1e-15 level would pass 1e-10 within 60 s.
+    About 12 s a case.
+
+    The VOF fluxes had two such modes (measured 2026-12-12; neither depended on the time
+    step: +0.88, +0.95, +0.96 /s at dt = 0.030 (the stable limit), 0.010, 0.003 s):
+    * water "mist" (phi ~1e-11) in the air above the interface cell: THINC's smooth profile
+      let water through its upper face before the interface reached it, and heavy mist over
+      light air drives air currents that lift more (mid-cell surface +0.88 /s; clipping
+      phi < 1e-6 after every step stopped it, a sharper THINC, beta 7 / 14, only slowed it to
+      +0.52 / +0.40 /s).  Cured by the donor-acceptor bound into an empty or full cell.
+    * THINC applied along the surface: a monotone test passed by 1e-11 differences between
+      neighbouring interface cells switched the horizontal fluxes to THINC, an anti-diffusion
+      of the surface height (a surface a quarter up its cell: 9e-14 m/s at 1 s, 4e-4 at 17 s,
+      0.29 m/s at 29 s).  Cured by weighting the THINC flux with the interface normal (WLIC).
+    With the surface on a cell face (no interface cell) max |u| levels off near 2e-9 m/s (1.1e-9
+    at 31 s, 2.1e-9 at 71 s), before and after both cures; not tested here."""
+    assert _still_water_max_speed(surface_in_cell, 60.0) < 1e-10
