@@ -118,7 +118,8 @@ def _smooth_colour(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colou
     nx = f_plane.shape[0]
     for i in prange(nx):
         row = np.empty((p_pad.shape[1] - 2) * p_pad.shape[2], dtype=p_pad.dtype)
-        _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour, i, row)
+        _smooth_plane(p_pad[i], p_pad[i + 1], p_pad[i + 2], f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour,
+                      i, row)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -138,8 +139,10 @@ def _plane_sum_y_z(out, w_ym, p_ym, w_zp, p_zp, w_zm, p_zm, diagonal):
 
 
 @numba.njit(cache=True, inline="always")
-def _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour, i, row):
+def _smooth_plane(p_below, p_here, p_above, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour, i, row):
     """The cells of x-plane i with (i + j + k) % 2 == colour: the body of _smooth_colour.
+    p_below, p_here, p_above: the padded planes i - 1, i, i + 1 of p (p_pad[i], p_pad[i + 1],
+    p_pad[i + 2], or copies of them), p_here updated in place.
 
     The update of every cell of the plane (both colours, and the ghost columns, whose values
     are dropped) is summed in `row` by two vectorised loops over the plane's flat index
@@ -147,16 +150,16 @@ def _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colour
     are written back.  The terms are added in the order of the one-cell formula (x+, x-, y+,
     y-, z+, z-) and divided by the same sum of weights, so the result is bit for bit what a
     loop over the colour's cells gives (smooth_colour_numpy)."""
-    ny = p_pad.shape[1] - 2
-    s = p_pad.shape[2]
+    ny = p_here.shape[0] - 2
+    s = p_here.shape[1]
     n = ny * s
     plane = (ny + 2) * s
-    pc = p_pad[i + 1].reshape(plane)
+    pc = p_here.reshape(plane)
     wy = wy_plane[i].reshape(plane)
     wz = wz_plane[i].reshape(plane)
     _plane_sum_x_y(row, f_plane[i].reshape(plane)[s:s + n],
-                   wx_plane[i + 1].reshape(plane)[s:s + n], p_pad[i + 2].reshape(plane)[s:s + n],
-                   wx_plane[i].reshape(plane)[s:s + n], p_pad[i].reshape(plane)[s:s + n],
+                   wx_plane[i + 1].reshape(plane)[s:s + n], p_above.reshape(plane)[s:s + n],
+                   wx_plane[i].reshape(plane)[s:s + n], p_below.reshape(plane)[s:s + n],
                    wy[2 * s:2 * s + n], pc[2 * s:2 * s + n])
     _plane_sum_y_z(row, wy[s:s + n], pc[:n], wz[s + 1:s + 1 + n], pc[s + 1:s + 1 + n], wz[s:s + n],
                    pc[s - 1:s - 1 + n], diagonal[i].reshape(plane)[s:s + n])
@@ -186,7 +189,56 @@ def smooth_pipelined(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, col
         for q in range(stages):
             plane = t - q
             if 0 <= plane < nx:
-                _smooth_plane(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colours[q], plane, row)
+                _smooth_plane(p_pad[plane], p_pad[plane + 1], p_pad[plane + 2], f_plane, wx_plane, wy_plane, wz_plane,
+                              diagonal, colours[q], plane, row)
+
+
+@numba.njit(cache=True, inline="always")
+def _slab_plane(p_pad, halo, margin, first, end, plane):
+    """Padded plane `plane` of p as slab [first, end) of _smooth_pipelined_slabs sees it: its
+    own planes and the domain's ghost planes in p_pad, the `margin` planes beyond each end in
+    the slab's private copy `halo` (lower ones first)."""
+    if plane < first and plane >= 0:
+        return halo[plane - (first - margin)]
+    if plane >= end and plane < p_pad.shape[0] - 2:
+        return halo[margin + plane - end]
+    return p_pad[plane + 1]
+
+
+def _smooth_pipelined_slabs(p_pad, f_plane, wx_plane, wy_plane, wz_plane, diagonal, colours, n_slabs):
+    """smooth_pipelined on n_slabs x-slabs at once (one per thread), bit for bit the same.
+
+    Pass q on a plane depends on the planes within q + 1 of it at the start, so a slab runs
+    the pipeline on itself and on the len(colours) - 1 - q planes beyond each end for pass q,
+    reading the planes beyond its ends from a private copy of their starting values (taken by
+    every slab before any slab writes) and writing its own planes only: after the last pass
+    its own planes hold exactly what the one-slab pipeline leaves there.  The extra work is
+    about len(colours)^2 / 2 planes per slab end (6 plane passes for 4 passes)."""
+    nx = f_plane.shape[0]
+    stages = len(colours)
+    margin = stages
+    n_slabs = max(1, min(n_slabs, nx))
+    halos = np.empty((n_slabs, 2 * margin, p_pad.shape[1], p_pad.shape[2]), dtype=p_pad.dtype)
+    for slab in prange(n_slabs):
+        first, end = nx * slab // n_slabs, nx * (slab + 1) // n_slabs
+        for h in range(margin):
+            if first - margin + h >= 0:
+                halos[slab, h] = p_pad[first - margin + h + 1]
+            if end + h < nx:
+                halos[slab, margin + h] = p_pad[end + h + 1]
+    for slab in prange(n_slabs):
+        first, end = nx * slab // n_slabs, nx * (slab + 1) // n_slabs
+        halo = halos[slab]
+        row = np.empty((p_pad.shape[1] - 2) * p_pad.shape[2], dtype=p_pad.dtype)
+        for t in range(max(0, first - stages + 1), min(nx, end + stages - 1) + stages - 1):
+            for q in range(stages):
+                plane = t - q
+                reach = stages - 1 - q
+                if max(0, first - reach) <= plane < min(nx, end + reach):
+                    _smooth_plane(_slab_plane(p_pad, halo, margin, first, end, plane - 1),
+                                  _slab_plane(p_pad, halo, margin, first, end, plane),
+                                  _slab_plane(p_pad, halo, margin, first, end, plane + 1),
+                                  f_plane, wx_plane, wy_plane, wz_plane, diagonal, colours[q], plane, row)
 
 
 def _diagonal(wx_plane, wy_plane, wz_plane, diagonal):
@@ -377,6 +429,7 @@ _KERNELS = (
     "neg_laplacian_dot",
     "residual",
     "smooth_colour",
+    "smooth_pipelined_slabs",
     "residual_restrict",
     "prolong_add",
     "cg_update",

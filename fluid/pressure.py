@@ -66,6 +66,7 @@ Use (one solver per grid, reused every step; p_initial = last step's pressure):
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
@@ -537,9 +538,12 @@ class PressureSolver:
     def _smooth(self, level, sweeps, order):
         k = level.kernels
         arrays = (level.p_pad, level.f_plane, *level.weight_planes, level.diagonal)
-        if not k.parallel and level.ghosts.static:
-            colours = [colour ^ level.colour_shift for colour in order] * sweeps
-            kernels.smooth_pipelined(*arrays, np.array(colours, dtype=np.int64))
+        if level.ghosts.static:
+            colours = np.array([colour ^ level.colour_shift for colour in order] * sweeps, dtype=np.int64)
+            if k.parallel:
+                k.smooth_pipelined_slabs(*arrays, colours, numba.get_num_threads())
+            else:
+                kernels.smooth_pipelined(*arrays, colours)
             return
         for _ in range(sweeps):
             for colour in order:

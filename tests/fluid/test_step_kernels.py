@@ -194,6 +194,12 @@ def test_pipelined_smoother_equals_separate_colour_passes(shape, sweeps, order):
     got = p_pad.copy()
     pressure_kernels.smooth_pipelined(got, *planes, np.array(order * sweeps, dtype=np.int64))
     assert np.array_equal(got, expected)
+    # The same on x-slabs at once (one per thread), slabs thinner than the passes' reach included.
+    for build in (pressure_kernels.SERIAL, pressure_kernels.PARALLEL):
+        for n_slabs in (2, 3, nx):
+            got = p_pad.copy()
+            build.smooth_pipelined_slabs(got, *planes, np.array(order * sweeps, dtype=np.int64), n_slabs)
+            assert np.array_equal(got, expected), (build.parallel, n_slabs)
 
 
 @BUILDS
