@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_dam_break import dam_break_solver  # noqa: E402
-from fluid import advection, solver as solver_module  # noqa: E402
+from fluid import solver as solver_module  # noqa: E402
 from fluid.boundary import GhostFiller  # noqa: E402
 from fluid.pressure import PressureSolver  # noqa: E402
 from fluid.solver import FluidSolver  # noqa: E402
