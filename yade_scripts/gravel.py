@@ -19,7 +19,7 @@ import numpy as np
 
 from yade import O, utils
 
-from yade_scripts.materials import make_free_body
+from yade_scripts.materials import INTERACT_BIT, STONE_BIT, make_free_body
 
 _RAW_SHAPES = {
     # a core with six lobes, slightly longer in x than y than z: near-equant
@@ -243,7 +243,7 @@ def feed_clumps(plan, indices, box_min_m, box_max_m, velocity_m_s, material_id, 
         _, centroid, _, unit_inertia = _unit_shape_properties(name)
         size = plan.size_m[n]
         pos = centre + rotate(plan.orientation_wxyz[n], (rel_pos - centroid) * size)
-        members = [utils.sphere(tuple(p), float(r), material=material_id)
+        members = [utils.sphere(tuple(p), float(r), material=material_id, mask=INTERACT_BIT | STONE_BIT)
                    for p, r in zip(pos.tolist(), (rel_r * size).tolist())]
         clump_id, member_ids = O.bodies.appendClumped(members, discretization=discretization)
         state = O.bodies[clump_id].state

@@ -1,16 +1,33 @@
-"""The concrete invert: bonded spheres of one diameter in a simple cubic packing.
+"""The concrete invert: bonded spheres of one diameter on a simple cubic lattice.
 
 The paper's contact area A = 4 r_c^2 (eq. 4) is the square face a sphere owns in a simple cubic
 packing, so the spheres sit on a cubic lattice of spacing 2 r_c, each bonded to its (up to six)
 face neighbours.  The channel frame: x downstream, y across (centre line y = 0), z up, normal to the
 bed; the flat bottom's surface is z = 0.
 
-Cost lever (YADE-NOTES section 9): the lowest sphere of every lattice column is fixed.  A bond between
-two fixed spheres never changes, yet would be computed every step, so such pairs are not bonded and
-the fixed spheres carry FIXED_BIT, which the collider (materials.assemble_engines) uses to skip
-fixed-fixed pairs altogether.  This is exact: two fixed spheres exert no force on each other that
-could move either one.
+Mechanics (the design is compared against alternatives in bench/invert_impact.py):
+- The bonds have the stiffness of real concrete (Young's modulus ~3e10 Pa, so kn = E r_c), far
+  stiffer than the gravel contacts, so a stone's load reaches the bonds as it would reach the
+  material under a real invert's surface.
+- A sphere that can move carries an inertia factor (mass and moments times `inertia_factor`, its
+  weight held at its true value by a permanent force).  It lets the DEM step stay where the gravel
+  puts it, and it is small enough that the sphere's own period on its bonds stays shorter than the
+  shortest stone contact: the bonds then carry the impact quasi-statically (a heavier sphere would
+  absorb it in its inertia).
+- Only the exposed skin moves: a sphere is dynamic while it lies within `dynamic_layers` lattice
+  steps of an exposed face (of the bed surface or of a hole worn in it).  The deeper spheres are
+  fixed, carry FIXED_BIT (the collider skips fixed-fixed pairs) and have no bonds among themselves:
+  two fixed spheres exert nothing on each other that could move either one.  When wear or fracture
+  removes spheres, `update_exposure` makes the newly exposed ones dynamic and bonds them to their
+  fixed neighbours (they never moved, so each bond starts unloaded, as at the build).  The lowest
+  sphere of every column stands for the concrete below the modelled depth and stays fixed.
+- A sphere that has lost all its bonds is a free fragment (`release_fragment`): true mass and
+  inertia, no lattice damping, and from then on the contact law of a stone (the fragment material):
+  it is a small stone of concrete, carried by the flow.  Its mass and velocity are those of the
+  sphere it was (so a fragment leaves with the velocity it had, not with the momentum of the
+  inertia factor).
 """
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -20,17 +37,16 @@ from yade import O, utils
 from yade.wrapper import InteractionLoop, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys
 
 from yade_scripts.bonds import bond_shear_adhesion_n, bond_tensile_limit_n
-from yade_scripts.materials import FIXED_BIT, INTERACT_BIT, make_free_body
+from yade_scripts.materials import FIXED_BIT, INTERACT_BIT, STONE_BIT, make_free_body
 
-_NEIGHBOUR_STEPS = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+_FACE_STEPS = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)])
 
-# Inertia factor of the moving concrete spheres (materials' module docstring).  Measured apparent
-# restitution of a sphere (e = 0.5, E = 1e8 Pa on both sides) dropped at 1 m/s on the bonded invert,
-# radius 0.02 / 0.05 / 0.075 m:  factor 1e3: 0.52 / 0.39 / 0.18;  1e4: 0.54 / 0.48 / 0.46;
-# 1e5: 0.54 / 0.50 / 0.48;  1e6: 0.54 / 0.50 / 0.48 (the rigid-bed values: 0.54 is the law's own
-# first-order time-step error at 20 steps per contact).  1e5 is where the largest stones stop feeling
-# the lattice ring.
-DEFAULT_INERTIA_FACTOR = 1.0e5
+# Inertia factor of the dynamic concrete spheres: with 0.02 m spheres and bonds of E = 3e10 Pa, the
+# skin sphere's period on its bonds stays below the contact time of a 0.04 m stone (so the bonds
+# carry at least half the contact force at its peak), and the lattice's stable step (2.9e-5 s at
+# the 0.3 safety) matches the gravel's.  Measured in bench/invert_impact.py.
+DEFAULT_INERTIA_FACTOR = 300.0
+DEFAULT_DYNAMIC_LAYERS = 2
 
 
 @dataclass(frozen=True)
@@ -86,32 +102,6 @@ class InvertSection:
         return bottom, top
 
 
-@dataclass(frozen=True)
-class BondTable:
-    """The bonds of the invert and, per sphere, which bonds it has (CSR: the bonds of sphere k are
-    bond_of_sphere[offsets[k]:offsets[k+1]]).  interactions[b] is the YADE interaction of bond b
-    (held as the wrapper: a shared pointer, cheap to write to); pairs[b] its two sphere indices."""
-    pairs: np.ndarray
-    interactions: tuple
-    offsets: np.ndarray
-    bond_of_sphere: np.ndarray
-
-
-@dataclass(frozen=True)
-class ConcreteInvert:
-    """What the builder made.  Index k runs over the concrete spheres; ids[k] is the YADE body id.
-    initial_strength_pa[k] is the sphere's initial tensile strength sigma_t0 (the caller keeps the current
-    strengths, eq. 2, in its own array and passes it to set_bond_limits)."""
-    ids: np.ndarray
-    centres_m: np.ndarray
-    fixed: np.ndarray
-    initial_strength_pa: np.ndarray
-    radius_m: float
-    friction_angle_rad: float
-    bonds: BondTable
-    inertia_factor: float = 1.0
-
-
 def lattice_centres(section, radius_m):
     """Simple cubic lattice sites (spacing 2 r) whose spheres lie wholly inside the section.
 
@@ -141,19 +131,6 @@ def lattice_centres(section, radius_m):
     return centres, np.column_stack([i_idx, j_all, k_all - k_all.min()])
 
 
-def _neighbour_pairs(lattice_index):
-    """Index pairs (a, b) of face neighbours on the lattice (each pair once)."""
-    extent = lattice_index.max(axis=0) + 2
-    grid = -np.ones(extent, dtype=np.int64)
-    grid[tuple(lattice_index.T)] = np.arange(len(lattice_index))
-    pairs = []
-    for step in _NEIGHBOUR_STEPS:
-        other = grid[tuple((lattice_index + np.array(step)).T)]
-        has = other >= 0
-        pairs.append(np.column_stack([np.nonzero(has)[0], other[has]]))
-    return np.concatenate(pairs)
-
-
 def _lowest_in_column(lattice_index):
     """True for the lowest sphere of each (i, j) lattice column."""
     order = np.lexsort((lattice_index[:, 2], lattice_index[:, 1], lattice_index[:, 0]))
@@ -163,6 +140,228 @@ def _lowest_in_column(lattice_index):
     lowest = np.zeros(len(order), dtype=bool)
     lowest[order[first]] = True
     return lowest
+
+
+class ConcreteInvert:
+    """The concrete spheres, their lattice and their bonds.  Index k runs over the spheres; ids[k] is
+    the YADE body id, site[k] its lattice index (i, j, level).  State that changes as the invert
+    wears: `present` (still part of the invert), `dynamic`, and the bond table (`bond_pairs` (B, 2)
+    sphere indices, `bond_interactions` the YADE interactions, `bond_intact`), which grows as deeper
+    spheres are exposed and bonded."""
+
+    def __init__(self, ids, centres_m, site, foundation, radius_m, friction_angle_rad, inertia_factor,
+                 dynamic_layers):
+        self.ids = np.asarray(ids, dtype=np.int64)
+        self.centres_m = np.asarray(centres_m, dtype=float)
+        self.site = np.asarray(site, dtype=np.int64)
+        self.foundation = np.asarray(foundation, dtype=bool)
+        self.radius_m = float(radius_m)
+        self.friction_angle_rad = float(friction_angle_rad)
+        self.inertia_factor = float(inertia_factor)
+        self.dynamic_layers = int(dynamic_layers)
+        n = len(self.ids)
+        self.volume_m3 = np.full(n, 4.0 / 3.0 * math.pi * self.radius_m ** 3)
+        self.present = np.ones(n, dtype=bool)
+        self.dynamic = np.zeros(n, dtype=bool)
+        # sphere index of each lattice site (-1: none), padded by one site on every side
+        extent = self.site.max(axis=0) + 3
+        self.site_grid = -np.ones(extent, dtype=np.int64)
+        self.site_grid[tuple((self.site + 1).T)] = np.arange(n)
+        # a site counts as open (air, water, a hole) if no sphere is there and it lies at or above the
+        # foundation level of a column that has concrete: below the slab and beyond the reach's ends
+        # there is more concrete in reality, not an exposed face
+        column_has = self.site_grid.max(axis=2) >= 0
+        lowest = np.where(column_has, np.argmax(self.site_grid >= 0, axis=2), extent[2])
+        self._open_allowed = column_has[:, :, None] & (np.arange(extent[2])[None, None, :] >= lowest[:, :, None])
+        self.bond_pairs = np.zeros((0, 2), dtype=np.int64)
+        self.bond_interactions = []
+        self._bond_phys = []
+        self._bond_born = np.zeros(0, dtype=np.int64)
+        self.bond_intact = np.zeros(0, dtype=bool)
+        self.bond_broken_by_load = np.zeros(0, dtype=bool)     # broken by YADE's law, not with a removed sphere
+        self._index_bonds()
+
+    # ---------- lattice ----------
+    def neighbours(self, k):
+        """Sphere indices of the present face neighbours of sphere k."""
+        sites = self.site[k] + 1 + _FACE_STEPS
+        found = self.site_grid[tuple(sites.T)]
+        found = found[found >= 0]
+        return found[self.present[found]]
+
+    def depth_layers(self):
+        """Per sphere: 1 + the number of lattice steps (through present spheres) to the nearest open
+        face; a large number for spheres farther than dynamic_layers (they need not be told apart)."""
+        occupied = np.zeros(self.site_grid.shape, dtype=bool)
+        occupied[tuple((self.site[self.present] + 1).T)] = True
+        reached = ~occupied & self._open_allowed
+        depth_grid = np.full(self.site_grid.shape, np.iinfo(np.int64).max // 2, dtype=np.int64)
+        for layer in range(1, self.dynamic_layers + 1):
+            grown = reached.copy()
+            for axis in range(3):
+                for shift in (1, -1):
+                    grown |= np.roll(reached, shift, axis=axis)   # the one-site padding keeps the wrap empty
+            newly = grown & occupied & ~reached
+            depth_grid[newly] = layer
+            reached = grown & (occupied | reached)
+        depth = depth_grid[tuple((self.site + 1).T)]
+        return np.where(self.present, depth, np.iinfo(np.int64).max // 2)
+
+    # ---------- bonds ----------
+    def _index_bonds(self):
+        """CSR list of the bonds of each sphere: bonds_of(k)."""
+        n = len(self.ids)
+        ends = self.bond_pairs.ravel()
+        bond = np.repeat(np.arange(len(self.bond_pairs)), 2)
+        order = np.argsort(ends, kind="stable")
+        self._bond_offsets = np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=n))])
+        self._bond_of_sphere = bond[order]
+
+    def bonds_of(self, spheres):
+        """Indices of all bonds (intact or not) of the given spheres."""
+        spheres = np.atleast_1d(np.asarray(spheres, dtype=np.int64))
+        if spheres.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        off = self._bond_offsets
+        return np.unique(np.concatenate([self._bond_of_sphere[off[k]:off[k + 1]] for k in spheres.tolist()]))
+
+    def intact_bond_count(self):
+        """Per sphere: how many intact bonds it has."""
+        n = len(self.ids)
+        pairs = self.bond_pairs[self.bond_intact]
+        return np.bincount(pairs[:, 0], minlength=n) + np.bincount(pairs[:, 1], minlength=n)
+
+    def _bond(self, pairs):
+        """Create cohesive bonds between sphere pairs (touching, unloaded); returns their indices."""
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        if len(pairs) == 0:
+            return np.zeros(0, dtype=np.int64)
+        ip2 = _concrete_ip2()
+        ip2.setCohesionNow = True
+        made = [utils.createInteraction(int(self.ids[a]), int(self.ids[b])) for a, b in pairs.tolist()]
+        ip2.setCohesionNow = False
+        first = len(self.bond_pairs)
+        self.bond_pairs = np.concatenate([self.bond_pairs, pairs])
+        self.bond_intact = np.concatenate([self.bond_intact, np.ones(len(pairs), dtype=bool)])
+        self.bond_broken_by_load = np.concatenate([self.bond_broken_by_load, np.zeros(len(pairs), dtype=bool)])
+        self._cache_bond_wrappers(made)
+        self._index_bonds()
+        return np.arange(first, len(self.bond_pairs))
+
+    def _cache_bond_wrappers(self, interactions):
+        """Keep each bond's interaction and phys wrappers and the iteration it was made real: YADE
+        drops a bond's phys only in Interaction::reset (a tension break), which sets iterMadeReal to
+        -1, or remakes it with a new iterMadeReal (a plain contact of the same pair)."""
+        self.bond_interactions.extend(interactions)
+        self._bond_phys.extend(None if I is None else I.phys for I in interactions)
+        self._bond_born = np.concatenate([self._bond_born, np.array(
+            [-2 if I is None else I.iterMadeReal for I in interactions], dtype=np.int64)])
+
+    def check_bonds(self, bond_indices):
+        """Mark the given bonds that YADE has broken since they were last checked (tension: the
+        interaction was reset; shear: cohesionBroken) as not intact; returns their indices."""
+        b = np.asarray(bond_indices, dtype=np.int64)
+        b = b[self.bond_intact[b]]
+        if b.size == 0:
+            return b
+        inters, phys = self.bond_interactions, self._bond_phys
+        state = np.fromiter(itertools.chain.from_iterable(
+            (inters[i].iterMadeReal, phys[i].cohesionBroken) for i in b.tolist()), dtype=np.int64,
+            count=2 * b.size).reshape(-1, 2)
+        broken = b[(state[:, 0] != self._bond_born[b]) | (state[:, 1] != 0)]
+        self.bond_intact[broken] = False
+        self.bond_broken_by_load[broken] = True
+        return broken
+
+    def write_limits(self, bond_indices, strength_pa):
+        """Set f_b = A (sigma_i + sigma_j) / 2 (eq. 3) and the Mohr-Coulomb intercept of the given
+        intact bonds from the per-sphere tensile strengths strength_pa (N,)."""
+        bond_indices = np.asarray(bond_indices, dtype=np.int64)
+        bond_indices = bond_indices[self.bond_intact[bond_indices]]
+        pairs = self.bond_pairs[bond_indices]
+        f_b = bond_tensile_limit_n(strength_pa[pairs[:, 0]], strength_pa[pairs[:, 1]], self.radius_m)
+        f_s = bond_shear_adhesion_n(f_b, self.friction_angle_rad)
+        interactions = self.bond_interactions
+        for b, normal, shear in zip(bond_indices.tolist(), f_b.tolist(), f_s.tolist()):
+            phys = interactions[b].phys
+            phys.normalAdhesion = normal
+            phys.shearAdhesion = shear
+
+    # ---------- changes as the invert wears ----------
+    def update_exposure(self):
+        """Make every present sphere within dynamic_layers of an open face dynamic, and bond it to its
+        present neighbours it has no bond with yet.  Returns (newly dynamic spheres, new bonds)."""
+        want = self.present & ~self.foundation & (self.depth_layers() <= self.dynamic_layers)
+        newly = np.flatnonzero(want & ~self.dynamic)
+        if newly.size == 0:
+            return newly, np.zeros(0, dtype=np.int64)
+        for k in newly.tolist():
+            body = O.bodies[int(self.ids[k])]
+            body.dynamic = True
+            body.mask = INTERACT_BIT
+        self.dynamic[newly] = True
+        bonded = set(map(tuple, np.sort(self.bond_pairs, axis=1).tolist()))
+        new_pairs = []
+        for k in newly.tolist():
+            for j in self.neighbours(k).tolist():
+                pair = (min(k, j), max(k, j))
+                if pair not in bonded:
+                    bonded.add(pair)
+                    new_pairs.append(pair)
+        return newly, self._bond(new_pairs)
+
+    def remove(self, spheres):
+        """Take worn-through spheres out of the scene; their bonds go with them."""
+        spheres = np.atleast_1d(np.asarray(spheres, dtype=np.int64))
+        for k in spheres.tolist():
+            O.bodies.erase(int(self.ids[k]))
+        self._drop(spheres)
+
+    def release_fragment(self, spheres, fragment_material_id):
+        """Spheres that lost their last bond leave the invert as free bodies (module docstring); returns
+        the new bodies' ids.  A fragment is a new body with the same position, orientation and
+        velocities: YADE dispatches the stone-concrete contact law only for the body order
+        (concrete, stone), which a concrete sphere turned stone would break, so the fragment must have
+        a higher id than every sphere of the invert."""
+        spheres = np.atleast_1d(np.asarray(spheres, dtype=np.int64))
+        made = []
+        for k in spheres.tolist():
+            old = O.bodies[int(self.ids[k])]
+            state = old.state
+            new = utils.sphere(tuple(state.pos), self.radius_m, material=fragment_material_id, mask=INTERACT_BIT | STONE_BIT)
+            new.state.mass = state.mass / self.inertia_factor           # the concrete's true mass
+            new.state.inertia = state.inertia / self.inertia_factor
+            new.state.ori = state.ori
+            new.state.vel = state.vel
+            new.state.angVel = state.angVel
+            O.bodies.erase(int(self.ids[k]))
+            made.append(O.bodies.append(new))
+            make_free_body(made[-1])
+        self._drop(spheres)
+        return np.array(made, dtype=np.int64)
+
+    def _drop(self, spheres):
+        self.present[spheres] = False
+        self.dynamic[spheres] = False
+        self.bond_intact[self.bonds_of(spheres)] = False
+
+    # ---------- state ----------
+    def state_dict(self):
+        return dict(present=self.present, dynamic=self.dynamic, bond_pairs=self.bond_pairs, bond_intact=self.bond_intact,
+                    bond_broken_by_load=self.bond_broken_by_load)
+
+    def load_state_dict(self, state):
+        """Restore after O.load of a scene saved with this invert (same bodies)."""
+        self.present = np.array(state["present"], dtype=bool)
+        self.dynamic = np.array(state["dynamic"], dtype=bool)
+        self.bond_pairs = np.array(state["bond_pairs"], dtype=np.int64).reshape(-1, 2)
+        self.bond_intact = np.array(state["bond_intact"], dtype=bool)
+        self.bond_broken_by_load = np.array(state["bond_broken_by_load"], dtype=bool)
+        self.bond_interactions, self._bond_phys, self._bond_born = [], [], np.zeros(0, dtype=np.int64)
+        self._cache_bond_wrappers([O.interactions[int(self.ids[a]), int(self.ids[b])] if intact else None
+                                   for (a, b), intact in zip(self.bond_pairs.tolist(), self.bond_intact.tolist())])
+        self._index_bonds()
+
 
 
 def _concrete_ip2():
@@ -175,126 +374,45 @@ def _concrete_ip2():
                        "call materials.assemble_engines first")
 
 
-def _csr(pairs, n_spheres):
-    sphere = pairs.ravel()
-    bond = np.repeat(np.arange(len(pairs)), 2)
-    order = np.argsort(sphere, kind="stable")
-    counts = np.bincount(sphere, minlength=n_spheres)
-    offsets = np.concatenate([[0], np.cumsum(counts)])
-    return offsets, bond[order]
-
-
 def build_invert(section, radius_m, material_id, sigma_t0_pa, friction_angle_rad, origin_m=(0.0, 0.0, 0.0),
-                 inertia_factor=DEFAULT_INERTIA_FACTOR):
-    """Fill the section with bonded concrete spheres; returns a ConcreteInvert.
+                 inertia_factor=DEFAULT_INERTIA_FACTOR, dynamic_layers=DEFAULT_DYNAMIC_LAYERS):
+    """Fill the section with concrete spheres, make the exposed skin dynamic and bond it; returns a
+    ConcreteInvert.
 
-    material_id: a CohFrictMat from materials.add_concrete_material; friction_angle_rad: the concrete's
-    (the Mohr-Coulomb line of the bonds).  sigma_t0_pa: initial tensile strength, a scalar or one value
-    per lattice site.  Needs O.engines from materials.assemble_engines (the bonds are made through its
-    dispatchers).  Each bond gets normalAdhesion = f_b and shearAdhesion = f_b tan(phi) (bonds.py).
-    inertia_factor multiplies the mass and moments of inertia of the moving (not fixed) spheres, so that
-    the lattice answers an impact as the massive invert it stands for (materials' module docstring);
-    the weight this adds is held off by hold_excess_weight."""
+    material_id: a CohFrictMat from materials.add_concrete_material; friction_angle_rad: the
+    concrete's (the Mohr-Coulomb line of the bonds); sigma_t0_pa: the initial tensile strength (the
+    bonds get f_b = 4 r^2 sigma_t0).  Needs O.engines from materials.assemble_engines (the bonds are
+    made through its dispatchers).  inertia_factor multiplies the mass and moments of inertia of every
+    concrete sphere (it matters only while one is dynamic); hold_excess_weight keeps its weight true."""
     if not (np.isfinite(inertia_factor) and inertia_factor >= 1.0):
         raise ValueError(f"inertia_factor must be >= 1, got {inertia_factor!r}")
+    if not (isinstance(dynamic_layers, (int, np.integer)) and dynamic_layers >= 1):
+        raise ValueError(f"dynamic_layers must be an integer >= 1, got {dynamic_layers!r}")
+    if not (np.isfinite(sigma_t0_pa) and sigma_t0_pa >= 0):
+        raise ValueError(f"sigma_t0_pa must be finite and >= 0, got {sigma_t0_pa!r}")
     centres, lattice_index = lattice_centres(section, radius_m)
     centres = centres + np.asarray(origin_m, dtype=float)
-    n = len(centres)
-    strength = np.broadcast_to(np.asarray(sigma_t0_pa, dtype=float), (n,)).copy()
-    if np.any(~np.isfinite(strength) | (strength < 0)):
-        raise ValueError("sigma_t0_pa must be finite and >= 0")
-    fixed = _lowest_in_column(lattice_index)
-    bodies = [utils.sphere(tuple(c), radius_m, material=material_id, fixed=bool(f),
-                           mask=INTERACT_BIT | FIXED_BIT if f else INTERACT_BIT)
-              for c, f in zip(centres.tolist(), fixed)]
-    ids = np.asarray(O.bodies.append(bodies), dtype=np.int64)
-    for body_id in ids[~fixed].tolist():
+    foundation = _lowest_in_column(lattice_index)
+    bodies = [utils.sphere(tuple(c), radius_m, material=material_id, fixed=True, mask=INTERACT_BIT | FIXED_BIT)
+              for c in centres.tolist()]
+    ids = O.bodies.append(bodies)
+    for body_id in ids:
         state = O.bodies[body_id].state
         state.mass = state.mass * inertia_factor
         state.inertia = state.inertia * inertia_factor
-
-    pairs = _neighbour_pairs(lattice_index)
-    pairs = pairs[~(fixed[pairs[:, 0]] & fixed[pairs[:, 1]])]
-    ip2 = _concrete_ip2()
-    ip2.setCohesionNow = True
-    interactions = tuple(utils.createInteraction(int(ids[a]), int(ids[b])) for a, b in pairs.tolist())
-    ip2.setCohesionNow = False
-    offsets, bond_of_sphere = _csr(pairs, n)
-    invert = ConcreteInvert(ids=ids, centres_m=centres, fixed=fixed, initial_strength_pa=strength,
-                            radius_m=float(radius_m), friction_angle_rad=float(friction_angle_rad),
-                            inertia_factor=float(inertia_factor), bonds=BondTable(pairs=pairs, interactions=interactions, offsets=offsets,
-                                            bond_of_sphere=bond_of_sphere))
-    _write_limits(invert, np.arange(len(pairs)), strength)
+    invert = ConcreteInvert(ids, centres, lattice_index, foundation, radius_m, friction_angle_rad, inertia_factor,
+                            dynamic_layers)
     hold_excess_weight(invert)
+    _, new_bonds = invert.update_exposure()
+    invert.write_limits(new_bonds, np.full(len(invert.ids), float(sigma_t0_pa)))
     return invert
 
 
-def hold_excess_weight(invert, sphere_indices=None):
-    """Cancel, with a permanent upward force -(1 - 1/factor) m g, the weight the inertia factor added to
-    the moving concrete spheres (all, or the given indices).  Permanent forces are not saved by O.save:
-    call this again after O.load.  Gravity is the NewtonIntegrator's."""
+def hold_excess_weight(invert):
+    """Cancel, with a permanent upward force -(1 - 1/factor) m g on every concrete sphere still in the
+    invert, the weight its inertia factor added.  Permanent forces are not saved by O.save: call this
+    again after O.load.  Gravity is the NewtonIntegrator's."""
     gravity = np.array(next(e for e in O.engines if e.__class__.__name__ == "NewtonIntegrator").gravity)
-    indices = np.flatnonzero(~invert.fixed) if sphere_indices is None else np.asarray(sphere_indices)
     excess = 1.0 - 1.0 / invert.inertia_factor
-    for body_id in invert.ids[indices].tolist():
+    for body_id in invert.ids[invert.present].tolist():
         O.forces.setPermF(body_id, tuple(-excess * O.bodies[body_id].state.mass * gravity))
-
-
-def _write_limits(invert, bond_indices, strength_pa):
-    pairs = invert.bonds.pairs[bond_indices]
-    f_b = bond_tensile_limit_n(strength_pa[pairs[:, 0]], strength_pa[pairs[:, 1]], invert.radius_m)
-    f_s = bond_shear_adhesion_n(f_b, invert.friction_angle_rad)
-    interactions = invert.bonds.interactions
-    for b, normal, shear in zip(np.asarray(bond_indices).tolist(), f_b.tolist(), f_s.tolist()):
-        phys = interactions[b].phys
-        # A tension-broken bond was erased: its phys is gone.  A shear-broken bond keeps its (now
-        # frictional) contact; writing adhesion back would revive it.
-        if phys is not None and not phys.cohesionBroken:
-            phys.normalAdhesion = normal
-            phys.shearAdhesion = shear
-
-
-def set_bond_limits(invert, sphere_indices, strength_pa):
-    """Rewrite the limits of every bond of the given spheres from the per-sphere strengths (eq. 3).
-
-    sphere_indices index the invert's arrays (not body ids); strength_pa: (N,) current tensile
-    strength sigma_t of every concrete sphere (both ends of a bond enter f_b).  Cost: the handful of bonds of those
-    spheres, looked up in the CSR table."""
-    k = np.unique(np.asarray(sphere_indices, dtype=np.int64))
-    if k.size == 0:
-        return
-    if k[0] < 0 or k[-1] >= len(invert.ids):
-        raise ValueError(f"sphere_indices must lie in [0, {len(invert.ids)}), got {sphere_indices!r}")
-    offsets, bond_of_sphere = invert.bonds.offsets, invert.bonds.bond_of_sphere
-    bonds = np.unique(np.concatenate([bond_of_sphere[offsets[i]:offsets[i + 1]] for i in k.tolist()]))
-    strength = np.asarray(strength_pa, dtype=float)
-    if strength.shape != (len(invert.ids),):
-        raise ValueError(f"strength_pa must have shape ({len(invert.ids)},), got {strength.shape}")
-    _write_limits(invert, bonds, strength)
-
-
-def intact_bond_mask(invert):
-    """True for bonds still present in the scene and not broken in shear."""
-    out = np.zeros(len(invert.bonds.pairs), dtype=bool)
-    ids = invert.ids
-    for b, (i, j) in enumerate(invert.bonds.pairs.tolist()):
-        a, c = int(ids[i]), int(ids[j])
-        if O.interactions.has(a, c):
-            inter = O.interactions[a, c]
-            # a later, frictional contact of the same pair has no adhesion
-            out[b] = inter.isReal and not inter.phys.cohesionBroken and inter.phys.normalAdhesion > 0
-    return out
-
-
-def release_fragments(invert, body_ids):
-    """Concrete spheres that lost their last bond become ordinary free bodies: true mass and inertia
-    (the inertia factor stood for the invert they were part of), no weight-holding force, no lattice
-    damping.  Pass it to the abrasion engine as its on_detach hook."""
-    for body_id in body_ids:
-        state = O.bodies[body_id].state
-        if not O.bodies[body_id].dynamic:
-            continue
-        state.mass = state.mass / invert.inertia_factor
-        state.inertia = state.inertia / invert.inertia_factor
-        O.forces.setPermF(body_id, (0.0, 0.0, 0.0))
-        make_free_body(body_id)

@@ -19,18 +19,15 @@ ScGeom6D, and the FrictVisco law reads any ScGeom):
 m_bar is the reduced mass of the two *bodies* YADE sees (or the mass of the free one when the other is
 not dynamic).  For a clump member that is the member sphere's own mass, not the clump's, so the
 feeder (gravel.py) stores the clump's mass on each member (see `set_member_masses_to_clump_mass`).
-For a gravel-concrete contact on the bonded invert m_bar is the reduced mass with the one light concrete
-sphere touched, so the dashpot is weak there, and the bonded lattice, which has no damping of its own,
-stores the impact energy and gives it back: a stone with e = 0.5 rebounded from a lattice of true-mass
-0.02 m spheres with e = 0.89-0.97, from a fixed bed with e = 0.50 (measured).  A real invert is a
-massive continuum whose surface barely moves under a stone; the lattice of 0.02 m spheres only stands
-for it.  So the moving concrete spheres carry an *inertia factor* (invert_builder.build_invert): their
-mass and moments of inertia are multiplied by it, which makes them respond to an impact as the massive
-invert does, while the bond forces under quasi-static loads (a stone resting or sliding) do not depend
-on mass at all.  The weight the factor adds is cancelled by a permanent force on each of those spheres
-(invert_builder.hold_excess_weight), so the lattice carries only its true weight.  Newton's local
-damping acts on the bonded concrete only (gravel has `state.isDamped = False`), so the slow lattice
-settles under a resting stone instead of ringing; it dissipates only the lattice's own vibration.
+On the bonded invert the partner is one dynamic concrete sphere standing for a massive continuum, and
+a dashpot sized on the reduced mass with it is too weak: the stone rebounds with e = 0.71 from an
+invert on which a rigid bed gives 0.50 (0.15 m stone, bench/invert_impact.py).  So the dashpot of a
+contact between a moving body and the invert is sized on the moving body's mass alone
+(`size_dashpot_on_moving_mass`, applied by the abrasion engine when it first sees the contact real),
+as it is against a fixed concrete sphere.
+
+Newton's local damping acts on the bonded concrete only (gravel and fragments have
+`state.isDamped = False`), so the lattice settles under a resting stone instead of ringing.
 
 Restitution -> damping ratio, for a linear spring-dashpot whose contact ends when the overlap
 returns to zero (the law erases the contact at un < 0):
@@ -61,11 +58,14 @@ from yade.wrapper import (
     NewtonIntegrator,
 )
 
-# Mask bits.  Every body carries INTERACT_BIT; the fixed bottom layer of the invert also carries
-# FIXED_BIT, and the collider skips pairs that both carry FIXED_BIT (a bond between two fixed
-# spheres never changes its force, yet would cost a full contact evaluation every step).
+# Mask bits.  Every sphere carries INTERACT_BIT; the fixed concrete spheres also carry FIXED_BIT, and
+# the collider skips pairs that both carry FIXED_BIT (two fixed spheres exert nothing on each other
+# that could move either one, yet their pair would cost a contact evaluation every step).
 INTERACT_BIT = 0b001
 FIXED_BIT = 0b010
+# Stones and fragments also carry STONE_BIT, and smooth side walls carry only it: walls meet stones,
+# never the invert (the stone-wall law is symmetric, a concrete-wall pair would need the other order).
+STONE_BIT = 0b100
 
 # Newton's local (Cundall) damping of the bonded concrete lattice; gravel is never damped.
 DEFAULT_CONCRETE_DAMPING = 0.3
@@ -122,7 +122,8 @@ def make_free_body(body_id):
 
 def gravel_sphere(centre_m, radius_m, material_id):
     """Append a lone gravel sphere (a free body); returns its id."""
-    body_id = O.bodies.append(utils.sphere(tuple(centre_m), radius_m, material=material_id))
+    body_id = O.bodies.append(utils.sphere(tuple(centre_m), radius_m, material=material_id,
+                                           mask=INTERACT_BIT | STONE_BIT))
     make_free_body(body_id)
     return body_id
 
@@ -157,40 +158,54 @@ def normal_stiffness_n_m(young1_pa, radius1_m, young2_pa, radius2_m):
 
 def dem_time_step_s(gravel_young_pa, gravel_min_member_radius_m, gravel_max_member_radius_m,
                     gravel_min_mass_kg, concrete_young_pa, concrete_radius_m, concrete_density_kg_m3,
-                    safety=DEFAULT_TIME_STEP_SAFETY):
-    """dt = safety * sqrt(m_min / k_max).
-
-    k_max is the stiffest normal spring among the three contact kinds (kn grows with E R, so the
-    largest member radii give it); m_min the smallest moving mass (a concrete sphere or the lightest
-    clump).  For a 1-D chain the explicit central-difference limit is sqrt(m/k); a bonded cubic packing
-    adds shear springs (ks = nu kn) and rotations, which is why the factor is well below 1."""
+                    concrete_inertia_factor=1.0, with_fragments=False, safety=DEFAULT_TIME_STEP_SAFETY):
+    """dt = safety * min over the moving bodies of sqrt(m / k), each body kind with the stiffest
+    normal spring it can meet (kn grows with E R, so the largest member radii give it):
+    - gravel: the lightest stone against gravel or concrete;
+    - a dynamic concrete sphere (mass times concrete_inertia_factor) on its bonds or under a stone;
+    - with_fragments: a free concrete fragment (true mass, the gravel contact law, see
+      invert_builder.release_fragment) against a stone or the invert.
+    For a 1-D chain the explicit central-difference limit is sqrt(m/k); a bonded cubic packing adds
+    shear springs (ks = nu kn) and rotations, which is why the factor is well below 1."""
     for name, value in (("gravel_young_pa", gravel_young_pa),
                         ("gravel_min_member_radius_m", gravel_min_member_radius_m),
                         ("gravel_max_member_radius_m", gravel_max_member_radius_m),
                         ("gravel_min_mass_kg", gravel_min_mass_kg), ("concrete_young_pa", concrete_young_pa),
                         ("concrete_radius_m", concrete_radius_m),
-                        ("concrete_density_kg_m3", concrete_density_kg_m3), ("safety", safety)):
+                        ("concrete_density_kg_m3", concrete_density_kg_m3),
+                        ("concrete_inertia_factor", concrete_inertia_factor), ("safety", safety)):
         _check_positive(name, value)
     if gravel_min_member_radius_m > gravel_max_member_radius_m:
         raise ValueError("gravel_min_member_radius_m must not exceed gravel_max_member_radius_m")
-    k_max = max(
-        normal_stiffness_n_m(concrete_young_pa, concrete_radius_m, concrete_young_pa, concrete_radius_m),
-        normal_stiffness_n_m(gravel_young_pa, gravel_max_member_radius_m, concrete_young_pa, concrete_radius_m),
-        normal_stiffness_n_m(gravel_young_pa, gravel_max_member_radius_m, gravel_young_pa,
-                             gravel_max_member_radius_m))
-    concrete_mass_kg = concrete_density_kg_m3 * 4.0 / 3.0 * math.pi * concrete_radius_m ** 3
-    m_min = min(concrete_mass_kg, gravel_min_mass_kg)
-    return float(safety * math.sqrt(m_min / k_max))
+    e_g, r_g, e_c, r_c = gravel_young_pa, gravel_max_member_radius_m, concrete_young_pa, concrete_radius_m
+    k_stone_stone = normal_stiffness_n_m(e_g, r_g, e_g, r_g)
+    k_stone_concrete = normal_stiffness_n_m(e_g, r_g, e_c, r_c)
+    k_bond = normal_stiffness_n_m(e_c, r_c, e_c, r_c)
+    concrete_mass_kg = concrete_density_kg_m3 * 4.0 / 3.0 * math.pi * r_c ** 3
+    ratios = [gravel_min_mass_kg / max(k_stone_stone, k_stone_concrete),
+              concrete_inertia_factor * concrete_mass_kg / max(k_bond, k_stone_concrete)]
+    if with_fragments:
+        ratios.append(concrete_mass_kg / max(normal_stiffness_n_m(e_g, r_c, e_g, r_g),
+                                             normal_stiffness_n_m(e_g, r_c, e_c, r_c)))
+    return float(safety * math.sqrt(min(ratios)))
+
+
+def size_dashpot_on_moving_mass(phys, moving_mass_kg):
+    """Set the dashpot of a FrictViscoPhys contact to the fraction of critical damping it was given,
+    with the critical coefficient 2 sqrt(m k) of the moving body's mass m alone (module docstring)."""
+    if phys.cn_crit > 0:
+        fraction = phys.cn / phys.cn_crit
+        phys.cn_crit = 2.0 * math.sqrt(moving_mass_kg * phys.kn)
+        phys.cn = fraction * phys.cn_crit
 
 
 def assemble_engines(gravity_m_s2, hooks_before_newton=(), walls=False, concrete_damping=DEFAULT_CONCRETE_DAMPING):
     """Set O.engines in physical order and return the engine labels, in that order.
 
     gravity_m_s2: any 3-vector (the channel frame has x downstream along the bed, z normal to it, so a
-    1:20 slope is gravity g (sin a, 0, -cos a)).  hooks_before_newton: engines (e.g. the abrasion
-    PyRunner) placed after the contact forces are known and before the integrator; they keep their own
-    labels.  The functors are labelled too: 'sphere_aabb' and 'sphere_geom' (invert_builder enlarges
-    their detection factors for one step to make the bonds), 'concrete_law'.  walls: also dispatch
+    1:20 slope is gravity g (sin a, 0, -cos a)).  hooks_before_newton: engines placed after the contact
+    forces are known and before the integrator; they keep their own labels.  The functors are labelled
+    too: 'sphere_aabb', 'sphere_geom', 'concrete_law'.  walls: also dispatch
     infinite plane walls (utils.wall, e.g. smooth channel side walls) against spheres; a wall made of
     the gravel material meets gravel through the gravel law.  concrete_damping is Newton's local
     damping, which acts on the bodies whose state.isDamped is True (the bonded concrete; gravel is

@@ -1,64 +1,106 @@
-"""Small YADE scenes for the abrasion tests: a cubic block of bonded concrete spheres
-(YADE-NOTES section 2) and gravel spheres with a spring-dashpot-friction law.
+"""Small YADE scenes for the abrasion tests, built with the project's own parts: the invert
+(invert_builder: stiff bonds, inertia factor, dynamic skin), its materials and engine list
+(materials), stones of the gravel law, and the abrasion engine (stepped after every O.step()).
 
-Concrete: CohFrictMat, fragile bonds (tension cut-off + Mohr-Coulomb), bottom layer fixed.
-Gravel: FrictViscoMat (linear spring, linear dashpot at a fraction `betan` of critical
-damping, Coulomb slider); gravel-concrete contacts get FrictViscoPhys through
-Ip2_FrictMat_FrictViscoMat_FrictViscoPhys (CohFrictMat is a FrictMat).
+A reference, `BruteForce`, evaluates the definition naively: after every step, every
+interaction between a sphere still in the invert and any other sphere, dE_n =
+-F_n . 1/2 (dv_{n-1/2} + dv_{n+1/2}) dt (dv = v2c - v1c; on a contact's first step
+dv_{n+1/2} for both), 0.5 beta dE to the concrete end.
 """
 import math
 
+import numpy as np
+
 import yade_scripts  # noqa: F401  (sets OMP_NUM_THREADS before yade)
-from yade import O, utils
-from yade.wrapper import (CohFrictMat, ForceResetter, FrictViscoMat, InsertionSortCollider, InteractionLoop,
-                          Bo1_Sphere_Aabb, Ig2_Sphere_Sphere_ScGeom6D, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys,
-                          Ip2_FrictMat_FrictViscoMat_FrictViscoPhys, Ip2_FrictViscoMat_FrictViscoMat_FrictViscoPhys,
-                          Law2_ScGeom6D_CohFrictPhys_CohesionMoment, Law2_ScGeom_FrictViscoPhys_CundallStrackVisco,
-                          NewtonIntegrator)
+from yade import O
+from yade_scripts import abrasion, invert_builder, materials
 
-CONCRETE_RADIUS_M = 0.01
-CONCRETE_YOUNG_PA = 3e8     # soft enough for dt ~ 1e-5 s; the tests are about bookkeeping, not concrete stiffness
-GRAVEL_YOUNG_PA = 3e8
+R_C = 0.01
+GRAVEL = materials.ContactMaterial(young_pa=1e8, poisson=0.25, friction_angle_rad=math.radians(30),
+                                   density_kg_m3=2650.0, restitution=0.5)
+CONCRETE = materials.ContactMaterial(young_pa=3e10, poisson=0.2, friction_angle_rad=math.radians(35),
+                                     density_kg_m3=2300.0)
+PAPER = abrasion.AbrasionParams()   # C_w = 1.1e-7 m3/J, sigma_t0 = 2.7e6 Pa, beta = 4800
 
 
-def build_invert(nx=6, ny=6, nz=3, fixed_layers=1, gravity_m_s2=0.0, fix_all=False, strength_pa=1e9):
-    """Reset the scene and build a bonded cubic block of concrete spheres on z <= 0.
-    Returns the concrete ids. Bonds start very strong (`strength_pa`): the abrasion engine
-    rewrites them from sigma_t0 when installed."""
+def slab(nx=8, ny=6, layers=4, gravity_m_s2=0.0, sigma_t0_pa=PAPER.tensile_strength0_pa, rigid=False,
+         gravel=GRAVEL):
+    """Reset the scene; a flat slab of nx x ny x layers spheres (surface z = 0, x from 0, y centred).
+    rigid: every sphere fixed.  Returns (invert, gravel material id)."""
     O.reset()
-    concrete = O.materials.append(CohFrictMat(young=CONCRETE_YOUNG_PA, poisson=0.3, density=2400,
-                                              frictionAngle=math.radians(35), normalCohesion=strength_pa,
-                                              shearCohesion=strength_pa, isCohesive=True, fragile=True,
-                                              label="concrete"))
-    O.materials.append(FrictViscoMat(young=GRAVEL_YOUNG_PA, poisson=0.3, density=2650,
-                                     frictionAngle=math.radians(30), betan=0.3, label="gravel"))
-    r = CONCRETE_RADIUS_M
-    ids = []
-    for k in range(nz):
-        for j in range(ny):
-            for i in range(nx):
-                fixed = fix_all or k < fixed_layers
-                ids.append(O.bodies.append(utils.sphere((2 * r * i, 2 * r * j, -2 * r * (nz - 1 - k)), r,
-                                                        material=concrete, fixed=fixed)))
-    collider = InsertionSortCollider([Bo1_Sphere_Aabb(aabbEnlargeFactor=1.01, label="bo1")], label="collider")
-    ig2 = Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor=1.01, label="ig2")
-    O.engines = [
-        ForceResetter(), collider,
-        InteractionLoop([ig2], [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True, label="ip2coh"),
-                                Ip2_FrictMat_FrictViscoMat_FrictViscoPhys(),
-                                Ip2_FrictViscoMat_FrictViscoMat_FrictViscoPhys()],
-                        [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(label="lawcoh"),
-                         Law2_ScGeom_FrictViscoPhys_CundallStrackVisco(label="lawvisco")]),
-        NewtonIntegrator(damping=0.0, gravity=(0, 0, -gravity_m_s2), label="newton"),
-    ]
-    O.dt = 0.2 * utils.PWaveTimeStep()
-    O.step()
-    ig2.interactionDetectionFactor = 1.0
-    collider.boundDispatcher.functors[0].aabbEnlargeFactor = 1.0
-    return ids
+    gravel_id = materials.add_gravel_material(gravel)
+    concrete_id = materials.add_concrete_material(CONCRETE)
+    materials.assemble_engines((0.0, 0.0, -gravity_m_s2))
+    section = invert_builder.InvertSection(bottom_width_m=2 * R_C * ny, depth_m=2 * R_C * layers,
+                                           reach_length_m=2 * R_C * nx)
+    inv = invert_builder.build_invert(section, R_C, concrete_id, sigma_t0_pa, CONCRETE.friction_angle_rad)
+    if rigid:
+        for k in np.flatnonzero(inv.dynamic).tolist():
+            O.bodies[int(inv.ids[k])].dynamic = False
+        inv.dynamic[:] = False
+    return inv, gravel_id
 
 
-def add_gravel(center_m, radius_m, velocity_m_s=(0, 0, 0)):
-    bid = O.bodies.append(utils.sphere(center_m, radius_m, material="gravel"))
-    O.bodies[bid].state.vel = velocity_m_s
-    return bid
+def stone(centre_m, radius_m, gravel_id, velocity_m_s=(0.0, 0.0, 0.0)):
+    body_id = materials.gravel_sphere(centre_m, radius_m, gravel_id)
+    O.bodies[body_id].state.vel = velocity_m_s
+    return body_id
+
+
+def time_steps_s(min_stone_radius_m, max_stone_radius_m):
+    """(dt, dt with fragments) for lone-sphere stones of these radii on the slab."""
+    mass = GRAVEL.density_kg_m3 * 4 / 3 * math.pi * min_stone_radius_m ** 3
+    args = (GRAVEL.young_pa, min_stone_radius_m, max_stone_radius_m, mass, CONCRETE.young_pa, R_C,
+            CONCRETE.density_kg_m3, invert_builder.DEFAULT_INERTIA_FACTOR)
+    return materials.dem_time_step_s(*args), materials.dem_time_step_s(*args, with_fragments=True)
+
+
+def engine(inv, gravel_id, params=PAPER, stone_radii_m=(0.02, 0.02), **kwargs):
+    """The abrasion engine on `inv`, managing O.dt for stones of the given radii."""
+    return abrasion.AbrasionEngine(inv, params, gravel_id, time_steps_s=time_steps_s(*stone_radii_m), **kwargs)
+
+
+def run(eng, n_steps, reference=None):
+    for _ in range(n_steps):
+        O.step()
+        if reference is not None:
+            reference.step()
+        eng.step()
+
+
+def top_sphere_near(inv, x_m, y_m):
+    top = np.flatnonzero(np.isclose(inv.centres_m[:, 2], inv.centres_m[:, 2].max()) & inv.present)
+    return int(top[np.argmin((inv.centres_m[top, 0] - x_m) ** 2 + (inv.centres_m[top, 1] - y_m) ** 2)])
+
+
+class BruteForce:
+    """The definition evaluated on every interaction, every step (call step() after O.step() and
+    before the engine's step, which may take worn spheres out)."""
+
+    def __init__(self, inv, beta):
+        self.inv = inv
+        self.beta = beta
+        self.index = {int(bid): k for k, bid in enumerate(inv.ids)}
+        self.booked_j = 0.0
+        self.lost_j = 0.0
+        self.prev = {}
+
+    def step(self):
+        seen = {}
+        half_dt = 0.5 * O.dt
+        for inter in O.interactions:
+            if not inter.isReal:
+                continue
+            k1, k2 = self.index.get(inter.id1), self.index.get(inter.id2)
+            ends = [k for k in (k1, k2) if k is not None and self.inv.present[k]]
+            if len(ends) != 1 or (k1 is not None and k2 is not None):
+                continue          # not a moving body on a sphere still in the invert
+            f = np.array(inter.phys.normalForce + inter.phys.shearForce)
+            dv = np.array(inter.geom.incidentVel(inter, False))
+            key = (inter.id1, inter.id2, inter.iterMadeReal)
+            dv_prev = self.prev.get(key, dv)
+            de = -half_dt * float(f @ (dv_prev + dv))
+            self.lost_j += de
+            self.booked_j += 0.5 * self.beta * de
+            seen[key] = dv
+        self.prev = seen

@@ -1,10 +1,8 @@
 """The abrasion engine against its definition, the contact law and the paper's claims.
 
-Every test builds a small real YADE scene (tests/abrasion/scenes.py), so the whole file
-runs in well under a minute on one core.
+Every test builds a small real YADE scene with the project's invert (tests/abrasion/scenes.py).
 """
 import math
-import os
 
 import numpy as np
 import pytest
@@ -12,426 +10,364 @@ import pytest
 import scenes
 from yade import O, utils
 from yade.minieigenHP import Matrix3, Vector3
-from yade.wrapper import PyRunner
-from yade_scripts import abrasion, bonds
+from yade_scripts import abrasion, materials
 
 
-def _run(n_steps):
-    for _ in range(n_steps):
-        O.step()
+def _drop(inv, eng, gravel_id, k, diameter_m, speed_m_s, reference=None):
+    """Drop a lone stone straight onto sphere k, step until it has left every contact, erase it."""
+    c = inv.centres_m[k]
+    s = scenes.stone((c[0], c[1], c[2] + scenes.R_C + 0.5 * diameter_m + 1e-6), 0.5 * diameter_m, gravel_id,
+                     (0.0, 0.0, -speed_m_s))
+    touched = False
+    for _ in range(100000):
+        scenes.run(eng, 1, reference)
+        real = any(i.isReal for i in O.interactions.withBody(s))
+        touched |= real
+        if touched and not real:
+            break
+    O.bodies.erase(s)
+    eng.bodies_erased([s])
 
 
-class BruteForce:
-    """The definition, evaluated naively: every step, every interaction that touches a
-    concrete sphere (bonds included), dE_n = -F_n . 1/2 (dv_{n-1/2} + dv_{n+1/2}) dt (the
-    leapfrog's own work, dv = v2c - v1c), 1/2 beta dE to each concrete partner, summed apart
-    for the bonds present at install and for everything else.  Installed as a PyRunner next
-    to the engine's; it keeps F_n and dv_{n-1/2} of every contact in a dict."""
-
-    def __init__(self, concrete_ids, beta):
-        self.index = {bid: k for k, bid in enumerate(concrete_ids)}
-        self.energy_contact_j = np.zeros(len(concrete_ids))
-        self.energy_bond_j = np.zeros(len(concrete_ids))
-        self.beta = beta
-        self.prev = {}
-        self.bond_keys = {(I.id1, I.id2) for I in O.interactions
-                          if I.id1 in self.index and I.id2 in self.index and not I.phys.cohesionBroken}
-        self.bond_offset_bound_j = 0.0
-
-    def _book(self, key, de):
-        target = self.energy_bond_j if key in self.bond_keys else self.energy_contact_j
-        for k in (self.index.get(key[0]), self.index.get(key[1])):
-            if k is not None:
-                target[k] += 0.5 * self.beta * de
-
-    def step(self):
-        half_dt = 0.5 * O.dt
-        seen = {}
-        bound = 0.0
-        for I in O.interactions:
-            key = (I.id1, I.id2)
-            if key[0] not in self.index and key[1] not in self.index:
-                continue
-            f = I.phys.normalForce + I.phys.shearForce
-            dv = I.geom.incidentVel(I, False)
-            if key in self.prev:
-                f_prev, dv_prev = self.prev[key]
-                self._book(key, -f_prev.dot(dv_prev + dv) * half_dt)
-            if key in self.bond_keys and not I.phys.cohesionBroken:
-                bound += f.norm() * dv.norm() * O.dt
-            seen[key] = (f, dv)
-        for key, (f_prev, dv_prev) in self.prev.items():
-            if key not in seen:    # ended: close with dv_{n-1/2} for both halves, as the engine does
-                self._book(key, -f_prev.dot(dv_prev) * O.dt)
-        self.prev = seen
-        # Eq. (1) summed over a linear spring is 1/2 k x_n x_{n+1}-like, the sampled U is
-        # 1/2 k x_n^2: they differ by at most |F_n| |dv| dt per bond (both halves booked).
-        self.bond_offset_bound_j = self.beta * bound
-
-
-def _install_brute_force(concrete_ids, beta):
-    ref = BruteForce(concrete_ids, beta)
-    import sys
-    sys.modules["__main__"].__dict__["_abrasion_test_reference"] = ref
-    engines = list(O.engines)
-    engines.insert(len(engines) - 1, PyRunner(command="_abrasion_test_reference.step()", iterPeriod=1, initRun=True))
-    O.engines = engines
-    return ref
-
-
-def test_single_normal_impact_books_half_the_dashpot_loss():
-    """Gravel sphere hits one fixed concrete sphere head-on.  A linear spring-dashpot at
-    damping ratio zeta has e = exp(-pi zeta / sqrt(1 - zeta^2)), and the contact dissipates
-    (1 - e^2) 1/2 m v^2; the concrete books half of it (beta = 1)."""
-    ids = scenes.build_invert(nx=3, ny=3, nz=1, fix_all=True)
+def test_single_normal_impact_books_half_the_kinetic_energy_loss():
+    """A stone hits one fixed concrete sphere head-on (beta = 1): the concrete books half of
+    what the stone's kinetic energy lost, which for a linear spring-dashpot at damping ratio
+    zeta is (1 - e^2) 1/2 m v^2, e = exp(-pi zeta / sqrt(1 - zeta^2))."""
+    inv, gravel_id = scenes.slab(nx=3, ny=3, layers=1, rigid=True)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0))
+    k = scenes.top_sphere_near(inv, 0.03, 0.0)
+    c = inv.centres_m[k]
     r_g, v0 = 0.02, 1.0
-    g = scenes.add_gravel((0.02, 0.02, 0.01 + r_g + 2e-4), r_g, (0, 0, -v0))
-    engine = abrasion.install(ids, abrasion.AbrasionParams(acceleration_beta=1.0))
-    _run(2000)
-    m = O.bodies[g].state.mass
-    phys_cn_ratio = 0.3   # FrictViscoMat.betan of the gravel in scenes.py
-    e = math.exp(-math.pi * phys_cn_ratio / math.sqrt(1 - phys_cn_ratio**2))
+    s = scenes.stone((c[0], c[1], c[2] + scenes.R_C + r_g + 2e-4), r_g, gravel_id, (0.0, 0.0, -v0))
+    O.dt = 0.1 * O.dt      # ~150 steps per contact, so the leapfrog's own O(dt) error of e is small
+    scenes.run(eng, 3000)
+    m = O.bodies[s].state.mass
+    e = scenes.GRAVEL.restitution
     predicted_j = 0.5 * (1 - e**2) * 0.5 * m * v0**2
-    ke_loss_j = 0.5 * m * v0**2 - 0.5 * m * O.bodies[g].state.vel.squaredNorm()
-    booked_j = engine.energy_j().sum()
-    assert O.bodies[g].state.vel[2] > 0, "the gravel did not rebound"
-    # Measured: booked / predicted - 1 = 3.0e-4 (the leapfrog's damped oscillator against the
-    # continuous one, ~130 steps of contact: O(dt)), booked / (ke_loss/2) - 1 = 8.0e-5 (eq. 1
-    # is the integrator's own kinetic energy loss; what is left is the O(dt^2) closure of the
-    # last step, where the dashpot force is not zero).  Tolerances 2e-3 and 5e-4.
-    assert booked_j == pytest.approx(predicted_j, rel=2e-3)
-    assert booked_j == pytest.approx(0.5 * ke_loss_j, rel=5e-4)
-
-
-def _rolling_gravel_scene(beta, c_w, scan_period):
-    """Dynamic bonded invert (bottom layer fixed), two gravel spheres thrown along it."""
-    ids = scenes.build_invert(nx=8, ny=4, nz=3, gravity_m_s2=9.81)
-    scenes.add_gravel((0.02, 0.03, 0.01 + 0.015 + 1e-4), 0.015, (1.5, 0.0, -0.3))
-    scenes.add_gravel((0.12, 0.02, 0.01 + 0.012 + 1e-3), 0.012, (-1.0, 0.3, -0.5))
-    params = abrasion.AbrasionParams(acceleration_beta=beta, abrasion_coeff_m3_per_j=c_w,
-                                     bond_scan_period_steps=scan_period, tensile_strength0_pa=2.7e6)
-    return ids, params
-
-
-def test_engine_matches_the_definition_evaluated_on_every_contact():
-    """The cached list of moving contacts and the sampled bond energies against the
-    brute-force definition (every interaction touching concrete, every step)."""
-    ids, params = _rolling_gravel_scene(beta=4800.0, c_w=1.1e-7, scan_period=20)
-    engine = abrasion.install(ids, params)
-    ref = _install_brute_force(ids, params.acceleration_beta)
-    _run(1500)
-    engine.sample_bonds()   # the bonds' energies at the comparison time
-    assert ref.energy_contact_j.sum() > 0 and engine.summary()["n_bonds_intact"] == engine.bond_pairs.shape[0]
-    # Moving contacts: the same formula over the same contacts (measured: bitwise equal).
-    np.testing.assert_allclose(engine.energy_contact_j, ref.energy_contact_j, rtol=1e-9,
-                               atol=1e-12 * np.abs(ref.energy_contact_j).max())
-    # Bonds: U(F_n) against eq. 1's running sum, which differs from it by less than
-    # |F| |dv| dt per bond and does not accumulate (measured: 0.011 J of 4.06 J booked on
-    # bonds, 0.018 of the bound).
-    offset = abs(engine.energy_bond_j().sum() - ref.energy_bond_j.sum())
-    assert offset <= ref.bond_offset_bound_j
-
-
-def test_engine_books_breaking_bonds_like_the_definition():
-    """As above with C_w raised until 29 bonds break and 2 spheres detach (total booked
-    energy compared)."""
-    ids, params = _rolling_gravel_scene(beta=4800.0, c_w=3e-5, scan_period=20)
-    engine = abrasion.install(ids, params)
-    ref = _install_brute_force(ids, params.acceleration_beta)
-    _run(1500)
-    engine.sample_bonds()
-    summary = engine.summary()
-    n_breaks = engine.bond_pairs.shape[0] - summary["n_bonds_intact"]
-    assert n_breaks > 10
-    # Measured: 2 of 29 breaks happened in bonds not watched at the time (booked with the
-    # energy estimated from their limit).
-    assert summary["unwatched_breaks"] <= 0.1 * n_breaks
-    ours = engine.energy_j()
-    theirs = ref.energy_contact_j + ref.energy_bond_j
-    total_err = abs(ours.sum() - theirs.sum()) / theirs.sum()
-    # A break books the bond's stored energy, ~1/2 f_b^2/kn, up to ~10 % of the total here
-    # (beta = 4800) each: a watched bond books it as sampled one step before the break (the
-    # reference: eq. 1 up to then); an unwatched one (2 of 29) books the estimate from the
-    # limit we set, right to within a step's force increment; a bond broken in shear misses
-    # one step of work.  3 % total, 2 % on the worst sphere.
-    assert total_err < 3e-2
-    assert np.max(np.abs(ours - theirs)) / np.max(np.abs(theirs)) < 2e-2
-
-
-def test_abraded_volume_identity_with_capped_spheres():
-    """sum(gamma_f V) == C_w (sum E - excluded) to round-off, with a C_w so large that the
-    hit spheres saturate (gamma_f = 1) and their surplus goes to the excluded energy."""
-    ids, params = _rolling_gravel_scene(beta=4800.0, c_w=1e-3, scan_period=10)
-    engine = abrasion.install(ids, params)
-    _run(800)
-    gamma = engine.gamma_f()
-    assert np.any(gamma == 1.0) and np.any((gamma > 0) & (gamma < 1))
-    excluded = engine.excluded_energy_j().sum()
-    assert excluded > 0
-    lhs = engine.abraded_volume_energy_m3()
-    rhs = params.abrasion_coeff_m3_per_j * (engine.energy_j().sum() - excluded)
-    assert lhs == pytest.approx(rhs, rel=1e-12)
-
-
-def test_sum_de_matches_yade_tracked_dissipation():
-    """Frictional gravel (no dashpot) sliding and rolling on fixed concrete: the contacts'
-    sum of dE (gravel and concrete halves) equals YADE's own plastDissip + elastPotential."""
-    ids = scenes.build_invert(nx=8, ny=4, nz=1, fix_all=True, gravity_m_s2=9.81)
-    O.materials["gravel"].betan = 0.0
-    for x, vx in ((0.02, 1.0), (0.10, -0.8)):
-        # resting on the two concrete rows y = 0.02, 0.04 (centre distance 0.025 m)
-        g = scenes.add_gravel((x, 0.03, math.sqrt(0.025**2 - 0.01**2) + 1e-5), 0.015, (vx, 0.0, 0.0))
-        O.bodies[g].state.angVel = (0.0, 0.0, 30.0)
-    O.trackEnergy = True
-    engine = abrasion.install(ids, abrasion.AbrasionParams(acceleration_beta=1.0))
-    _run(3000)
-    yade_j = O.energy["plastDissip"] + O.energy["elastPotential"]
-    ours_j = 2.0 * engine.energy_j().sum()     # each gravel-concrete dE was booked half on the concrete
-    assert yade_j > 1e-3
-    # Measured: ours / yade - 1 = 2.3e-3 (yade 5.5e-3 J).  YADE books a slip's dissipation as
-    # (trial - capped force)/ks . capped force at the end of the step; eq. 1 books the
-    # work of the average force over the step: they agree to O(dt) per slip.  1 % allowed.
-    assert ours_j == pytest.approx(yade_j, rel=1e-2)
-
-
-def _settled_heap():
-    ids = scenes.build_invert(nx=8, ny=6, nz=3, gravity_m_s2=9.81)
-    for x, y, z, r in ((0.05, 0.04, 0.03, 0.02), (0.09, 0.05, 0.03, 0.02), (0.07, 0.045, 0.062, 0.015)):
-        scenes.add_gravel((x, y, z), r)
-    return ids
-
-
-def test_static_heap_abrades_nothing_but_moving_gravel_does():
-    """The paper's point against force-based models: a heap at rest books no growing energy."""
-    ids = _settled_heap()
-    newton = O.engines[-1]
-    newton.damping = 0.5         # settle the heap and the invert (numerical damping, not a contact)
-    _run(18000)                  # kinetic energy left: 3e-11 J (6000 steps left 1e-3 J, still ringing)
-    newton.damping = 0.0
-    engine = abrasion.install(ids, abrasion.AbrasionParams())
-    _run(500)
-    e_early = engine.energy_j().sum()
-    _run(4000)
-    engine.sample_bonds()
-    e_late = engine.energy_j().sum()
-    static_growth = e_late - e_early
-    # Move the same gravel: give every gravel sphere 1 m/s along x.
-    for b in O.bodies:
-        if b.id not in set(ids):
-            b.state.vel = (1.0, 0.0, 0.0)
-    _run(4000)
-    engine.sample_bonds()
-    moving_growth = engine.energy_j().sum() - e_late
-    # Measured: static growth over 4000 steps ~1e-6 J (it fluctuates in sign: residual
-    # ringing of the undamped bonds), the same gravel moving at 1 m/s: ~70 J.
-    assert moving_growth > 1.0
-    assert abs(static_growth) < 1e-5 * moving_growth
-
-
-def test_strength_reduction_halves_the_break_force():
-    """Two bonded spheres driven to gamma_f = 0.5 each: the bond breaks in a pull test at
-    f_b = A (sigma_i + sigma_j)/2 = 0.5 A sigma_t0 (eqs. 2-4)."""
-    ids = scenes.build_invert(nx=2, ny=1, nz=1, fix_all=True)
-    # beta tiny: the elastic energy the pull stores in the bond (1/2 f^2/kn, booked like any
-    # other dE) must not raise gamma_f further during the test.
-    params = abrasion.AbrasionParams(tensile_strength0_pa=2.7e6, bond_scan_period_steps=1, acceleration_beta=1e-12)
-    engine = abrasion.install(ids, params)
-    r = scenes.CONCRETE_RADIUS_M
-    full_n = float(bonds.bond_tensile_limit_n(2.7e6, 2.7e6, r))
-    assert O.interactions[ids[0], ids[1]].phys.normalAdhesion == pytest.approx(full_n, rel=1e-12)
-    # Drive both spheres to gamma_f = 0.5 by booking E = 0.5 V / C_w on each.
-    engine.energy_contact_j[:] = 0.5 * engine.volume_m3 / params.abrasion_coeff_m3_per_j
-    O.step()
-    assert engine.gamma_f() == pytest.approx([0.5, 0.5], rel=1e-12)
-    kn = O.interactions[ids[0], ids[1]].phys.kn
-    pull_m_s = 1e-3 * full_n / kn / O.dt       # force grows by 0.1 % of f_b0 per step
-    O.bodies[ids[1]].state.vel = (pull_m_s, 0, 0)
-    max_tension_n = 0.0
-    while O.interactions.has(ids[0], ids[1]) and O.interactions[ids[0], ids[1]].isReal:
-        i = O.interactions[ids[0], ids[1]]
-        max_tension_n = max(max_tension_n, -i.phys.normalForce.dot(i.geom.normal))   # Fn < 0 in tension
-        O.step()
-        assert O.iter < 5000
-    # The bond breaks at the first step whose trial force passes f_b, so the largest force
-    # it carried is within one increment (0.1 % of f_b0 = 0.2 % of f_b) below f_b: 1 %.
-    assert max_tension_n == pytest.approx(0.5 * full_n, rel=1e-2)
-    assert max_tension_n <= 0.5 * full_n
-
-
-def test_plain_save_and_load_continue_bitwise(tmp_path):
-    ids, params = _rolling_gravel_scene(beta=4800.0, c_w=3e-5, scan_period=20)
-    engine = abrasion.install(ids, params)
-    _run(337)
-    path = str(tmp_path / "scene.yade")
-    O.save(path)
-    _run(400)
-    ref = {k: np.array(v) for k, v in engine.state_dict().items()}
-    O.load(path)
-    again = abrasion.attach(params.label)
-    _run(400)
-    got = again.state_dict()
-    for key, value in ref.items():
-        assert np.array_equal(np.asarray(got[key]), value), key
-    assert np.array_equal(again.energy_j(), engine.energy_j())
-
-
-def test_depth_grid_sums_to_the_abraded_volume():
-    ids, params = _rolling_gravel_scene(beta=4800.0, c_w=3e-5, scan_period=20)
-    freed = []
-    engine = abrasion.install(ids, params, on_detach=freed.extend)
-    _run(1500)
-    assert sorted(freed) == sorted(engine.concrete_ids[engine.detached].tolist())
-    x_edges = np.linspace(-0.01, 0.15, 9)
-    y_edges = np.linspace(-0.01, 0.07, 5)
-    depth = engine.abrasion_depth_m(x_edges, y_edges)
-    area = np.outer(np.diff(x_edges), np.diff(y_edges))
-    assert depth.shape == (8, 4)
-    assert (depth * area).sum() == pytest.approx(engine.abraded_volume_m3(), rel=1e-12)
-    detached = engine.detached
-    assert detached.any()
-    bonded_part = np.sum((engine.gamma_f() * engine.volume_m3)[~detached])
-    assert engine.abraded_volume_m3() == pytest.approx(bonded_part + engine.volume_m3[detached].sum(), rel=1e-12)
-    with pytest.raises(ValueError, match="x_edges_m"):
-        engine.abrasion_depth_m([0.0, 0.0], y_edges)
-
-
-@pytest.mark.parametrize("field, value", [("abrasion_coeff_m3_per_j", -1.0), ("tensile_strength0_pa", 0.0),
-                                          ("acceleration_beta", float("nan")), ("bond_scan_period_steps", 0),
-                                          ("watch_load_ratio", 1.5), ("strength_update_tol", 0.0), ("label", "a b")])
-def test_bad_parameters_name_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
-        abrasion.AbrasionParams(**{field: value})
-
-
-@pytest.mark.parametrize("moment_law", [False, True])
-def test_bond_energy_balances_kinetic_energy(moment_law):
-    """A free concrete sphere bonded to a fixed one, given a velocity and a spin: the bond is
-    the only force, so what the engine books (beta = 1, both halves) equals the kinetic
-    energy lost, with the moment terms 1/2 M^2/kr when the moment law is on."""
-    ids = scenes.build_invert(nx=2, ny=1, nz=1, fixed_layers=0)
-    O.bodies[ids[0]].state.blockedDOFs = "xyzXYZ"
-    for I in O.interactions:
-        I.phys.momentRotationLaw = moment_law
-        I.phys.kr = I.phys.ks * scenes.CONCRETE_RADIUS_M**2 if moment_law else 0.0
-        I.phys.ktw = I.phys.kr
-    engine = abrasion.install(ids, abrasion.AbrasionParams(acceleration_beta=1.0, bond_scan_period_steps=7))
-    s = O.bodies[ids[1]].state
-    s.vel = (0.002, 0.003, -0.001)
-    s.angVel = (0.5, -0.2, 0.3)
-
-    def step_and_leapfrog_kinetic_j():
-        # Leapfrog's energy at step n pairs the bond energy U(x_n) with
-        # 1/2 m v_{n-1/2} . v_{n+1/2} (+ rotation): the energy it conserves to round-off
-        # for a linear spring; KE at a half step alone is off by O(omega dt) of the energy.
-        v0, w0 = Vector3(s.vel), Vector3(s.angVel)
-        O.step()
-        return 0.5 * s.mass * v0.dot(s.vel) + 0.5 * s.inertia[0] * w0.dot(s.angVel)
-
-    _run(50)
-    ke_a = step_and_leapfrog_kinetic_j()
-    engine.sample_bonds()
-    booked_a = engine.energy_j().sum()
-    _run(283)
-    ke_b = step_and_leapfrog_kinetic_j()
-    engine.sample_bonds()
-    booked_b = engine.energy_j().sum()
-    assert O.interactions[ids[0], ids[1]].phys.cohesionBroken is False
-    # Measured: 1.2e-5 (no moments), 4.5e-6 (bending and twist moments): U = 1/2 F^2/k is
-    # the leapfrog's own potential energy of a linear spring, so only the O(dt^2) rotation
-    # of the shear force and normal separates them.  1e-4.
-    assert booked_b - booked_a == pytest.approx(ke_a - ke_b, rel=1e-4)
+    ke_loss_j = 0.5 * m * v0**2 - 0.5 * m * O.bodies[s].state.vel.squaredNorm()
+    booked_j = eng.booked_energy_total_j()
+    assert O.bodies[s].state.vel[2] > 0, "the stone did not rebound"
+    assert eng.lost_energy_j == pytest.approx(2 * booked_j, rel=1e-12)
+    # Measured: booked / (ke_loss/2) - 1 = 1.3e-3.  Eq. (1) is the leapfrog's own kinetic
+    # energy change except on the contact's first step, where dv_{n+1/2} stands for the unknown
+    # dv_{n-1/2}: |F_1|^2 dt^2 / (2 m) with F_1 ~ the dashpot's c v0, i.e. 4 zeta^2 (omega dt)^2
+    # of the impact energy, 1.4e-3 here.  Tolerance 3e-3.  Against the continuous oscillator
+    # the leapfrog's e is off by O(omega dt): 2e-2.
+    assert booked_j == pytest.approx(0.5 * ke_loss_j, rel=3e-3)
+    assert booked_j == pytest.approx(predicted_j, rel=2e-2)
 
 
 def test_clump_impact_books_half_its_kinetic_energy_loss():
-    """An asymmetric two-sphere gravel clump hits fixed concrete tumbling: its contacts are
-    with member spheres whose velocities are the rigid-body ones, so the booked energy is half
-    the clump's loss of translational + rotational kinetic energy."""
-    ids = scenes.build_invert(nx=5, ny=5, nz=1, fix_all=True)
-    members = [utils.sphere((0.03, 0.04, 0.0262), 0.015, material="gravel"),
-               utils.sphere((0.055, 0.04, 0.032), 0.01, material="gravel")]
+    """An asymmetric two-sphere clump hits fixed concrete tumbling: its contacts are with member
+    spheres whose velocities are the rigid-body ones, so the booked energy is half the clump's loss
+    of translational + rotational kinetic energy."""
+    inv, gravel_id = scenes.slab(nx=5, ny=5, layers=1, rigid=True)
+    members = [utils.sphere((0.03, 0.0, 0.0162), 0.015, material=gravel_id, mask=materials.INTERACT_BIT),
+               utils.sphere((0.055, 0.0, 0.022), 0.01, material=gravel_id, mask=materials.INTERACT_BIT)]
     clump_id, member_ids = O.bodies.appendClumped(members)
+    materials.make_free_body(clump_id)          # no lattice damping on a stone
     s = O.bodies[clump_id].state
+    for m in member_ids:
+        O.bodies[m].state.mass = s.mass
     s.vel = (0.2, 0.0, -0.8)
     spin = Vector3(0.0, 6.0, 0.0)
     rot = s.ori.toRotationMatrix()
     inertia_world = rot * Matrix3(s.inertia[0], 0, 0, 0, s.inertia[1], 0, 0, 0, s.inertia[2]) * rot.transpose()
-    s.angMom = inertia_world * spin     # a clump integrates angMom (YADE-NOTES section 1)
+    s.angMom = inertia_world * spin     # a clump integrates angMom
 
     def kinetic_j():
         w_local = s.ori.conjugate() * s.angVel
         return 0.5 * s.mass * s.vel.squaredNorm() + 0.5 * sum(s.inertia[i] * w_local[i] ** 2 for i in range(3))
 
-    engine = abrasion.install(ids, abrasion.AbrasionParams(acceleration_beta=1.0))
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0), stone_radii_m=(0.01, 0.015))
+    O.dt = 0.1 * O.dt
     O.step()
+    eng.step()
     ke0 = kinetic_j()
-    _run(3000)
+    scenes.run(eng, 6000)
     loss_j = ke0 - kinetic_j()
-    booked_j = engine.energy_j().sum()
     assert loss_j > 0.1 * ke0
     assert not any(O.interactions.withBody(m) for m in member_ids), "the clump should have bounced off"
-    # Measured: booked / (loss/2) - 1 = 1.3e-4: the closure of the last step as for one
-    # sphere, and NewtonIntegrator's aspherical rotation update, whose rotational energy is
-    # not exactly the leapfrog's torque . average spin.  1e-3.
-    assert booked_j == pytest.approx(0.5 * loss_j, rel=1e-3)
+    # Measured: booked / (loss/2) - 1 = see the one-sphere test (first-step term, several
+    # contacts) plus NewtonIntegrator's aspherical rotation update.  Tolerance 5e-3.
+    assert eng.booked_energy_total_j() == pytest.approx(0.5 * loss_j, rel=5e-3)
 
 
-def test_kernels_on_pinned_numbers():
-    # U = 1/2 (4/2 + 9/3) + 1/2 (1/1) + 0 (a moment term with zero stiffness carries none) = 3.
-    assert abrasion.stored_bond_energy_j(4.0, 9.0, 1.0, 5.0, 2.0, 3.0, 1.0, 0.0) == pytest.approx(3.0, rel=1e-15)
-    # V / C_w = 2 J: E = -1, 1, 5 J abrade 0, 1, 2 J.
-    np.testing.assert_array_equal(abrasion.effective_energy_j(np.array([-1.0, 1.0, 5.0]), 2e-7, 1e-7), [0.0, 1.0, 2.0])
+def _stream(eng, gravel_id, reference, n_stones, x0_m, speed_m_s, diameter_m=0.04, steps_each=600):
+    """Stones thrown one after another at the same place, down onto the slab and along it."""
+    for n in range(n_stones):
+        s = scenes.stone((x0_m, 0.0, 0.5 * diameter_m + 0.004), 0.5 * diameter_m, gravel_id,
+                         (0.6 * speed_m_s, 0.0, -speed_m_s))
+        scenes.run(eng, steps_each, reference)
+        O.bodies.erase(s)
+        eng.bodies_erased([s])
+
+
+def test_production_settings_wear_through_two_layers_and_keep_eq_1():
+    """The paper's C_w, sigma_t0 and beta and the invert's default lattice: a stream of stones
+    wears through at least two sphere layers at the hit place, and the volume the bed lost by wear
+    equals C_w times the booked energy the definition gives (evaluated on every contact, every
+    step): nothing is dropped at a cap.  Tolerance 1e-9 relative: the same dE summed in another
+    order, and the surplus passed on exactly."""
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+    ref = scenes.BruteForce(inv, scenes.PAPER.acceleration_beta)
+    _stream(eng, gravel_id, ref, n_stones=12, x0_m=0.06, speed_m_s=2.0)
+    summary = eng.summary()
+    assert summary["excluded_energy_j"] == 0.0
+    assert ref.booked_j > 0
+    assert eng.booked_energy_total_j() == pytest.approx(ref.booked_j, rel=1e-9)
+    assert eng.lost_energy_j == pytest.approx(ref.lost_j, rel=1e-9)
+    c_w = scenes.PAPER.abrasion_coeff_m3_per_j
+    fate = eng.fate
+    worn_in_bed = (inv.volume_m3[fate == abrasion.WORN_THROUGH].sum()
+                   + c_w * eng.booked_energy_j[fate != abrasion.WORN_THROUGH].sum())
+    assert worn_in_bed == pytest.approx(c_w * ref.booked_j, rel=1e-9)
+    assert summary["worn_volume_m3"] == pytest.approx(c_w * ref.booked_j, rel=1e-9)
+    assert summary["abraded_volume_m3"] == pytest.approx(summary["worn_volume_m3"] + summary["fractured_volume_m3"],
+                                                         rel=1e-12)
+    # at least two layers gone in one lattice column
+    gone = fate != abrasion.IN_PLACE
+    columns = {}
+    for (i, j, _), g in zip(inv.site.tolist(), gone.tolist()):
+        columns[(i, j)] = columns.get((i, j), 0) + g
+    assert max(columns.values()) >= 2, columns
+
+
+def test_lattice_strain_is_not_abrasion_energy():
+    """An impact next to a buried sphere loads its bonds, yet it books nothing: only contacts of
+    moving bodies on the concrete count.  And the spheres the stone touched book exactly their
+    share of eq. 11 (the reference)."""
+    inv, gravel_id = scenes.slab(nx=8, ny=8, layers=4)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0))
+    ref = scenes.BruteForce(inv, 1.0)
+    k = scenes.top_sphere_near(inv, 0.08, 0.0)
+    _drop(inv, eng, gravel_id, k, 0.1, 2.0, ref)
+    touched = eng.booked_energy_j != 0
+    assert touched.any()
+    buried = np.flatnonzero(inv.centres_m[:, 2] < inv.centres_m[:, 2].max() - 1e-9)
+    assert not touched[buried].any()
+    assert eng.booked_energy_total_j() == pytest.approx(ref.booked_j, rel=1e-12)
+
+
+def test_worn_sphere_passes_its_surplus_to_the_sphere_beneath():
+    """A stone dropped on a top sphere at a beta that wears it through in the impact: the sphere
+    leaves the scene, its surplus goes to the sphere below (the direction the stone pressed), which
+    is exposed: dynamic, bonded, and worn or weakened in its turn."""
+    inv, gravel_id = scenes.slab(nx=6, ny=6, layers=5, gravity_m_s2=9.81)
+    removed = []
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER, on_removed=lambda spheres, fate: removed.extend(spheres))
+    k = scenes.top_sphere_near(inv, 0.06, 0.0)
+    below = inv.site_grid[tuple(inv.site[k] + 1 - (0, 0, 1))]
+    deeper = inv.site_grid[tuple(inv.site[k] + 1 - (0, 0, 2))]
+    assert not inv.dynamic[deeper]                  # the third layer starts fixed
+    _drop(inv, eng, gravel_id, k, 0.04, 2.0)
+    assert eng.fate[k] == abrasion.WORN_THROUGH and k in removed
+    assert not O.bodies[int(inv.ids[k])]            # erased from the scene
+    assert eng.booked_energy_j[below] > 0           # it never touched the stone before k was gone...
+    assert eng.fate[below] != abrasion.IN_PLACE or eng.gamma_f()[below] > 0
+    if eng.fate[below] == abrasion.IN_PLACE:        # ...and if it is still there, the one below it is exposed
+        assert inv.dynamic[deeper]
+
+
+def test_production_stream_fractures_weakened_spheres_into_true_mass_fragments():
+    """At production settings a stream both wears spheres through and breaks bonds by load (YADE's
+    law, against the strengths the engine lowered); a sphere with no bond left becomes a free
+    fragment: a new body of the concrete's true mass with the stone law, and the DEM step drops to
+    the one stable for it.  Every released fragment keeps finite, bounded energy (no blow-up)."""
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+    dt, dt_fragments = eng.time_steps_s
+    _stream(eng, gravel_id, None, n_stones=12, x0_m=0.06, speed_m_s=2.0)
+    summary = eng.summary()
+    assert summary["bonds_broken_by_load"] > 0
+    assert summary["fractured_spheres"] > 0
+    frac = np.flatnonzero(eng.fate == abrasion.FRACTURED)
+    true_mass = scenes.CONCRETE.density_kg_m3 * inv.volume_m3[0]
+    for k in frac.tolist():
+        body = O.bodies[int(eng.fragment_body_id[k])]
+        assert body.state.mass == pytest.approx(true_mass, rel=1e-12)
+        assert body.material.id == gravel_id and body.id > inv.ids.max()
+        assert np.isfinite(body.state.vel.norm()) and body.state.vel.norm() < 10.0
+    assert O.dt == (dt_fragments if eng.fragment_alive.any() else dt)
+    # Fracture by real loads on weakened spheres: a fractured sphere that wear had weakened and
+    # whose bonds YADE's law broke (most of them), not only lost with removed neighbours.
+    # Measured: 2 fractured, both at gamma_f 0.95 with 5 of their 6 bonds broken by load.
+    by_load = [inv.bond_broken_by_load[inv.bonds_of([k])].mean() for k in frac.tolist()]
+    gamma_at_fracture = scenes.PAPER.abrasion_coeff_m3_per_j * eng.energy_at_fracture_j[frac] / inv.volume_m3[frac]
+    assert any(g > 0.1 and share >= 0.5 for g, share in zip(gamma_at_fracture, by_load))
+    volume = eng.fractured_volume_m3()
+    assert volume == pytest.approx(np.sum(inv.volume_m3[frac] - scenes.PAPER.abrasion_coeff_m3_per_j
+                                          * eng.energy_at_fracture_j[frac]), rel=1e-12)
+
+
+def test_fresh_invert_carries_a_small_stone_without_breaking():
+    """The control for the fracture path: 0.04 m stones dropped at 1 and 3 m/s on a fresh invert
+    (beta 1: the energy they book leaves the strength within 1 % of sigma_t0) break no bond."""
+    inv, gravel_id = scenes.slab(nx=8, ny=8, layers=4)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0))
+    k = scenes.top_sphere_near(inv, 0.08, 0.0)
+    for speed in (1.0, 3.0):
+        _drop(inv, eng, gravel_id, k, 0.04, speed)
+    assert eng.gamma_f().max() < 1e-2
+    assert eng.summary()["bonds_broken_by_load"] == 0
+
+
+def test_static_heap_stops_booking_once_it_rests():
+    """The paper's point against force-based models, with the engine on from the moment the stones
+    land: once the heap rests, the booking rate falls below 1e-3 of that of the same stones moving."""
+    inv, gravel_id = scenes.slab(nx=8, ny=6, layers=3, gravity_m_s2=9.81)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER, stone_radii_m=(0.015, 0.02))
+    stones = [scenes.stone((x, y, z), r, gravel_id) for x, y, z, r in
+              ((0.05, -0.01, 0.0205, 0.02), (0.09, 0.0, 0.0205, 0.02), (0.07, -0.005, 0.052, 0.015))]
+    scenes.run(eng, 12000)                  # land and settle: the rate decays as the heap stops
+    e0 = eng.booked_energy_total_j()
+    n_rest = 4000
+    scenes.run(eng, n_rest)
+    resting_rate = (eng.booked_energy_total_j() - e0) / n_rest
+    for s in stones:
+        O.bodies[s].state.vel = (1.0, 0.0, 0.0)
+    e1 = eng.booked_energy_total_j()
+    n_move = 1000
+    scenes.run(eng, n_move)
+    moving_rate = (eng.booked_energy_total_j() - e1) / n_move
+    assert moving_rate > 0
+    # Measured: see the closing figures in bench/README.md.
+    assert abs(resting_rate) < 1e-3 * moving_rate
+
+
+def test_sum_de_matches_yade_tracked_dissipation():
+    """Frictional stones (no dashpot) sliding and rolling on fixed concrete: the contacts' sum of
+    dE equals YADE's own plastDissip + elastPotential."""
+    gravel = materials.ContactMaterial(young_pa=1e8, poisson=0.25, friction_angle_rad=math.radians(30),
+                                       density_kg_m3=2650.0, restitution=1.0)
+    inv, gravel_id = scenes.slab(nx=8, ny=4, layers=1, rigid=True, gravity_m_s2=9.81, gravel=gravel)
+    for x, vx in ((0.02, 1.0), (0.10, -0.8)):
+        # resting on the two middle concrete rows (y = -0.01, 0.01: centre distance 0.025 m)
+        s = scenes.stone((x, 0.0, -scenes.R_C + math.sqrt(0.025**2 - 0.01**2) + 1e-5), 0.015, gravel_id, (vx, 0.0, 0.0))
+        O.bodies[s].state.angVel = (0.0, 0.0, 30.0)
+    O.trackEnergy = True
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0), stone_radii_m=(0.015, 0.015))
+    scenes.run(eng, 3000)
+    yade_j = O.energy["plastDissip"] + O.energy["elastPotential"]
+    assert yade_j > 1e-3
+    # Measured: ours / yade - 1 = 2.3e-3.  YADE books a slip's dissipation as (trial - capped
+    # force)/ks . capped force at the end of the step; eq. 1 books the work of the average force
+    # over the step: they agree to O(dt) per slip.  1 % allowed.
+    assert eng.lost_energy_j == pytest.approx(yade_j, rel=1e-2)
+
+
+def test_strength_follows_the_energy_lost():
+    """A sphere's bonds get f_b = A (sigma_i + sigma_j) / 2 with sigma = (1 - gamma_f) sigma_t0 from
+    the energy its contacts lost (eqs. 2-4), to within strength_update_tol."""
+    inv, gravel_id = scenes.slab(nx=6, ny=6, layers=3)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=400.0))
+    k = scenes.top_sphere_near(inv, 0.06, 0.0)
+    _drop(inv, eng, gravel_id, k, 0.04, 1.0)
+    gamma = eng.gamma_f()
+    assert 0.05 < gamma[k] < 0.95
+    sigma0 = scenes.PAPER.tensile_strength0_pa
+    tol = eng.params.strength_update_tol
+    for b in inv.bonds_of([k]).tolist():
+        i, j = inv.bond_pairs[b]
+        expected = 4 * scenes.R_C**2 * 0.5 * ((1 - gamma[i]) + (1 - gamma[j])) * sigma0
+        phys = inv.bond_interactions[b].phys
+        assert abs(phys.normalAdhesion - expected) <= tol * 4 * scenes.R_C**2 * sigma0
+        assert phys.shearAdhesion == pytest.approx(phys.normalAdhesion * math.tan(scenes.CONCRETE.friction_angle_rad),
+                                                   rel=1e-12)
+
+
+def test_save_and_load_continue(tmp_path):
+    """save_scene / load_scene carry the engine and the invert with the scene: the run continues as if
+    not interrupted.  Measured: bitwise for the first 60 steps; contacts made after the load enter the
+    collider's lists in another order (its first sort on load), so later force sums differ by
+    round-off (8e-22 m/s on concrete velocities of 1e-6 m/s after 400 steps).  Integer and boolean
+    state must agree exactly, energies and velocities to 1e-12 relative."""
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+    s = scenes.stone((0.06, 0.0, 0.024), 0.02, gravel_id, (1.2, 0.0, -2.0))
+    scenes.run(eng, 337)
+    path = tmp_path / "scene.yade"
+    eng.save_scene(path)
+    scenes.run(eng, 400)
+    ref = {k: np.array(v) for k, v in eng.state_dict().items()}
+    ref_vel = np.array(O.bodies[s].state.vel)
+    assert eng.summary()["worn_through_spheres"] > 0
+    again = abrasion.load_scene(path)
+    scenes.run(again, 400)
+    got = again.state_dict()
+    # the loaded scene's collider counts one more run (its first, on load): the engine then relists
+    # its contacts, keeping their state, so only that counter differs
+    ref["counters"], got["counters"] = ref["counters"][:1], got["counters"][:1]
+    for key, value in ref.items():
+        if value.dtype.kind == "f":
+            np.testing.assert_allclose(np.asarray(got[key]), value, rtol=1e-12, atol=1e-18, err_msg=key)
+        else:
+            assert np.array_equal(np.asarray(got[key]), value), key
+    np.testing.assert_allclose(np.array(O.bodies[s].state.vel), ref_vel, rtol=1e-12, atol=1e-15)
+
+
+def test_depth_grid_sums_to_the_abraded_volume():
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+    _stream(eng, gravel_id, None, n_stones=4, x0_m=0.06, speed_m_s=2.0)
+    x_edges = np.linspace(0.0, 0.2, 9)
+    y_edges = np.linspace(-0.06, 0.06, 5)
+    depth = eng.abrasion_depth_m(x_edges, y_edges)
+    area = np.outer(np.diff(x_edges), np.diff(y_edges))
+    assert depth.shape == (8, 4)
+    assert eng.abraded_volume_m3() > 0
+    assert (depth * area).sum() == pytest.approx(eng.abraded_volume_m3(), rel=1e-12)
+    with pytest.raises(ValueError, match="x_edges_m"):
+        eng.abrasion_depth_m([0.0, 0.0], y_edges)
+
+
+@pytest.mark.parametrize("field, value", [("abrasion_coeff_m3_per_j", -1.0), ("tensile_strength0_pa", 0.0),
+                                          ("acceleration_beta", float("nan")), ("full_bond_check_period_steps", 0),
+                                          ("strength_update_tol", 0.0)])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        abrasion.AbrasionParams(**{field: value})
 
 
 def test_contact_made_real_again_is_read_afresh():
-    """A gravel sphere bouncing in a pocket of fixed concrete: each landing makes the same
-    (still potential) Interaction real again with a new phys and geom, which the engine must
-    fetch instead of reusing the wrappers it cached (keyed on iterMadeReal).  The booked
-    energy must equal the definition evaluated on every contact (same formula, so the
-    tolerance is round-off: rtol 1e-9, as in the rolling test)."""
-    ids = scenes.build_invert(nx=4, ny=4, nz=2, fix_all=True, gravity_m_s2=9.81)
-    r_c, r_g = scenes.CONCRETE_RADIUS_M, 0.015
-    z_touch = math.sqrt((r_c + r_g) ** 2 - 2 * r_c**2)   # centre height touching the 4 spheres of a pocket
-    gravel = scenes.add_gravel((3 * r_c, 3 * r_c, z_touch + 2e-4), r_g)
-    engine = abrasion.install(ids, abrasion.AbrasionParams(acceleration_beta=1.0))
-    ref = _install_brute_force(ids, 1.0)
-    key = (ids[4 * 4 + 4 + 1], gravel)          # a pocket sphere of the top layer, at (2 r_c, 2 r_c, 0)
+    """A stone bouncing in a pocket of fixed concrete: each landing makes the same (still potential)
+    Interaction real again with a new phys and geom, which the engine must fetch instead of reusing
+    the wrappers it cached (keyed on iterMadeReal).  The booked energy must equal the definition
+    evaluated on every contact (the same formula: round-off)."""
+    inv, gravel_id = scenes.slab(nx=4, ny=4, layers=2, rigid=True, gravity_m_s2=9.81)
+    r_g = 0.015
+    z_touch = -scenes.R_C + math.sqrt((scenes.R_C + r_g) ** 2 - 2 * scenes.R_C**2)
+    pocket = inv.centres_m[scenes.top_sphere_near(inv, 0.03, 0.0)] + (0.01, 0.01, 0.0)
+    s = scenes.stone((pocket[0], pocket[1], z_touch + 2e-4), r_g, gravel_id)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0), stone_radii_m=(r_g, r_g))
+    ref = scenes.BruteForce(inv, 1.0)
+    key = (int(inv.ids[scenes.top_sphere_near(inv, 0.03, 0.0)]), s)
     collider_runs_at_landing, was_real = [], False
     for _ in range(3000):
-        O.step()
+        scenes.run(eng, 1, ref)
         real = O.interactions.has(*key) and O.interactions[key].isReal
         if real and not was_real:
-            collider_runs_at_landing.append(engine._collider.numAction)
+            collider_runs_at_landing.append(eng._collider.numAction)
         was_real = real
-    # Two landings with no collider run between them: the same Interaction object (hence the
-    # engine's cached list, not rebuilt) was made real again.
     assert any(a == b for a, b in zip(collider_runs_at_landing, collider_runs_at_landing[1:])), \
         collider_runs_at_landing
-    assert ref.energy_contact_j.sum() > 0
-    np.testing.assert_allclose(engine.energy_contact_j, ref.energy_contact_j, rtol=1e-9,
-                               atol=1e-12 * np.abs(ref.energy_contact_j).max())
+    assert ref.booked_j > 0
+    assert eng.booked_energy_total_j() == pytest.approx(ref.booked_j, rel=1e-9)
 
 
-def test_non_fragile_bond_is_refused_at_install():
-    """The engine books a bond as a linear spring's stored energy and reads Fn as
-    kn * penetrationDepth, which holds for fragile bonds only (a non-fragile one yields
-    plastically: unp != 0, and the plastic work is not stored energy)."""
-    ids = scenes.build_invert(nx=2, ny=1, nz=1, fix_all=True)
-    O.interactions[ids[0], ids[1]].phys.fragile = False
-    with pytest.raises(ValueError, match="fragile"):
-        abrasion.install(ids, abrasion.AbrasionParams())
-
-
-def test_bond_normal_force_is_kn_times_overlap():
-    """The bond scan reads Fn = kn * penetrationDepth instead of normalForce . normal
-    (Law2_ScGeom6D_CohFrictPhys_CohesionMoment sets normalForce = kn (un - unp) n, and unp
-    stays 0 on a fragile bond).  Checked on every bond of a loaded invert, in tension and in
-    compression: equal to round-off (|n| = 1 to ~1e-16; tolerance 1e-12 of the largest force)."""
-    ids, params = _rolling_gravel_scene(beta=4800.0, c_w=1.1e-7, scan_period=20)
-    abrasion.install(ids, params)
-    _run(300)
-    index = set(ids)
-    pairs = [(I.phys.kn * I.geom.penetrationDepth, I.phys.normalForce.dot(I.geom.normal)) for I in O.interactions
-             if I.id1 in index and I.id2 in index and not I.phys.cohesionBroken]
-    ours, yade = np.array(pairs).T
-    assert (yade > 0).any() and (yade < 0).any()
-    np.testing.assert_allclose(ours, yade, rtol=0, atol=1e-12 * np.abs(yade).max())
+def test_dashpot_of_a_stone_on_the_invert_is_sized_on_the_stone():
+    """The engine resizes the dashpot of a stone-concrete contact to the stone's mass (materials)."""
+    inv, gravel_id = scenes.slab(nx=6, ny=6, layers=3)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0))
+    k = scenes.top_sphere_near(inv, 0.06, 0.0)
+    c = inv.centres_m[k]
+    s = scenes.stone((c[0], c[1], c[2] + scenes.R_C + 0.02 + 1e-6), 0.02, gravel_id, (0.0, 0.0, -1.0))
+    for _ in range(200):
+        scenes.run(eng, 1)
+        if O.interactions.has(int(inv.ids[k]), s) and O.interactions[int(inv.ids[k]), s].isReal:
+            break
+    scenes.run(eng, 1)
+    phys = O.interactions[int(inv.ids[k]), s].phys
+    zeta = float(materials.damping_ratio_from_restitution(scenes.GRAVEL.restitution))
+    assert phys.cn == pytest.approx(zeta * 2 * math.sqrt(O.bodies[s].state.mass * phys.kn), rel=1e-12)

@@ -1,4 +1,5 @@
-"""The bonded concrete invert: geometry, bond limits from bonds.py, breaking at f_b, run-time weakening."""
+"""The bonded concrete invert: geometry, the dynamic skin and its exposure, bond limits from bonds.py,
+breaking at f_b, run-time weakening, fragments."""
 import math
 
 import numpy as np
@@ -21,40 +22,69 @@ def fresh_scene():
     O.reset()
 
 
-def build(section, gravity=(0, 0, 0)):
+def build(section, gravity=(0, 0, 0), dynamic_layers=invert_builder.DEFAULT_DYNAMIC_LAYERS):
     """True-mass spheres: these tests load the bonds slowly, and the bond law does not depend on mass."""
     cm = materials.add_concrete_material(CONCRETE)
     materials.assemble_engines(gravity)
-    return invert_builder.build_invert(section, R_M, cm, SIGMA_T0_PA, CONCRETE.friction_angle_rad, inertia_factor=1.0)
+    return invert_builder.build_invert(section, R_M, cm, SIGMA_T0_PA, CONCRETE.friction_angle_rad, inertia_factor=1.0,
+                                       dynamic_layers=dynamic_layers)
 
 
-def test_flat_slab_counts_fixed_layer_and_limits():
-    inv = build(invert_builder.InvertSection(bottom_width_m=0.1, depth_m=0.06, reach_length_m=0.2))
-    assert len(inv.ids) == 10 * 5 * 3
-    assert np.allclose(np.unique(inv.centres_m[:, 2]), [-0.05, -0.03, -0.01])
-    assert np.all(inv.fixed == np.isclose(inv.centres_m[:, 2], -0.05))
-    # face neighbours less the fixed-fixed pairs: x 9*5*3 + y 10*4*3 + z 10*5*2, minus 9*5 + 10*4
-    assert len(inv.bonds.pairs) == 135 + 120 + 100 - 45 - 40
-    d = np.linalg.norm(inv.centres_m[inv.bonds.pairs[:, 0]] - inv.centres_m[inv.bonds.pairs[:, 1]], axis=1)
+def _face_pairs(site):
+    index = {tuple(s): k for k, s in enumerate(site.tolist())}
+    return [(k, index[(i + di, j + dj, m + dm)]) for k, (i, j, m) in enumerate(site.tolist())
+            for di, dj, dm in ((1, 0, 0), (0, 1, 0), (0, 0, 1)) if (i + di, j + dj, m + dm) in index]
+
+
+def test_flat_slab_moves_its_skin_and_bonds_what_moves():
+    inv = build(invert_builder.InvertSection(bottom_width_m=0.1, depth_m=0.08, reach_length_m=0.2))
+    assert len(inv.ids) == 10 * 5 * 4
+    z = inv.centres_m[:, 2]
+    assert np.allclose(np.unique(z), [-0.07, -0.05, -0.03, -0.01])
+    assert np.all(inv.foundation == np.isclose(z, -0.07))
+    # the skin: the two layers under the surface (the reach's ends and sides are not exposed faces)
+    assert np.all(inv.dynamic == (z > -0.04))
+    for k in range(len(inv.ids)):
+        assert O.bodies[int(inv.ids[k])].dynamic == bool(inv.dynamic[k])
+    # every face-neighbour pair with a dynamic end is bonded, no other
+    expected = {p for p in _face_pairs(inv.site) if inv.dynamic[p[0]] or inv.dynamic[p[1]]}
+    assert set(map(tuple, inv.bond_pairs.tolist())) == expected
+    d = np.linalg.norm(inv.centres_m[inv.bond_pairs[:, 0]] - inv.centres_m[inv.bond_pairs[:, 1]], axis=1)
     assert np.allclose(d, 2 * R_M)
-    for inter in inv.bonds.interactions:
+    for inter in inv.bond_interactions:
         assert inter.phys.normalAdhesion == pytest.approx(F_B_N, rel=1e-12)
         assert inter.phys.shearAdhesion == pytest.approx(F_B_N * math.tan(CONCRETE.friction_angle_rad), rel=1e-12)
-    # CSR: every bond listed under both its spheres
     for k in range(len(inv.ids)):
-        mine = inv.bonds.bond_of_sphere[inv.bonds.offsets[k]:inv.bonds.offsets[k + 1]]
-        assert np.all(np.any(inv.bonds.pairs[mine] == k, axis=1))
-    assert inv.bonds.offsets[-1] == 2 * len(inv.bonds.pairs)
+        assert np.all(np.any(inv.bond_pairs[inv.bonds_of([k])] == k, axis=1))
 
 
 def test_fixed_pairs_cost_nothing():
     # fixed-fixed pairs are neither bonded nor found by the collider (mask bits)
-    inv = build(invert_builder.InvertSection(bottom_width_m=0.1, depth_m=0.06, reach_length_m=0.2))
+    inv = build(invert_builder.InvertSection(bottom_width_m=0.1, depth_m=0.08, reach_length_m=0.2))
     O.dt = 1e-6
     O.step()
-    fixed_ids = set(inv.ids[inv.fixed].tolist())
+    fixed_ids = set(inv.ids[~inv.dynamic].tolist())
     assert not [i for i in O.interactions if i.id1 in fixed_ids and i.id2 in fixed_ids]
-    assert O.interactions.countReal() == len(inv.bonds.pairs)
+    assert O.interactions.countReal() == len(inv.bond_pairs)
+
+
+def test_removing_a_sphere_exposes_the_ones_under_and_beside_it():
+    inv = build(invert_builder.InvertSection(bottom_width_m=0.1, depth_m=0.1, reach_length_m=0.2))
+    top = int(np.flatnonzero(np.isclose(inv.centres_m[:, 2], -0.01) & np.isclose(inv.centres_m[:, 0], 0.11)
+                             & np.isclose(inv.centres_m[:, 1], 0.0))[0])
+    third = int(inv.site_grid[tuple(inv.site[top] + 1 - (0, 0, 2))])
+    assert not inv.dynamic[third]
+    n_bonds = len(inv.bond_pairs)
+    inv.remove([top])
+    assert not inv.present[top] and not O.bodies[int(inv.ids[top])]
+    newly, new_bonds = inv.update_exposure()
+    assert newly.tolist() == [third]                 # now two steps from the hole
+    assert O.bodies[int(inv.ids[third])].dynamic
+    # bonded to its fixed neighbours (four beside it, one under it); to the one above it already was
+    assert len(new_bonds) == 5 and len(inv.bond_pairs) == n_bonds + 5
+    assert np.all(np.any(inv.bond_pairs[new_bonds] == third, axis=1))
+    assert inv.intact_bond_count()[third] == 6
+    assert not inv.bond_intact[inv.bonds_of([top])].any()
 
 
 def test_sloped_section_follows_the_surface():
@@ -79,7 +109,7 @@ def pull_until_break(inv, top_index, velocity_m_s, on_step=None):
     top = O.bodies[int(inv.ids[top_index])]
     top.state.blockedDOFs = "xyzXYZ"
     top.state.vel = velocity_m_s
-    inter = inv.bonds.interactions[0]
+    inter = inv.bond_interactions[0]
     largest_tension = 0.0
     last = (0.0, 0.0)
     for step in range(200000):
@@ -97,9 +127,9 @@ def pull_until_break(inv, top_index, velocity_m_s, on_step=None):
 def column_pair():
     """Two spheres in one column: the lower fixed, the upper free, one vertical bond."""
     inv = build(invert_builder.InvertSection(bottom_width_m=0.02, depth_m=0.04, reach_length_m=0.02))
-    assert len(inv.ids) == 2 and len(inv.bonds.pairs) == 1
+    assert len(inv.ids) == 2 and len(inv.bond_pairs) == 1
     O.dt = 1e-6
-    return inv, int(np.nonzero(~inv.fixed)[0][0])
+    return inv, int(np.nonzero(inv.dynamic)[0][0])
 
 
 def test_bond_breaks_in_tension_at_f_b():
@@ -108,20 +138,19 @@ def test_bond_breaks_in_tension_at_f_b():
     largest, _, _ = pull_until_break(inv, top, (0, 0, 0.01))
     assert abs(largest / F_B_N - 1) < 0.01
     # an erased bond: rewriting its limits is harmless, and it no longer counts as intact
-    invert_builder.set_bond_limits(inv, [top], inv.initial_strength_pa)
-    assert not invert_builder.intact_bond_mask(inv).any()
+    assert inv.check_bonds([0]).tolist() == [0] and not inv.bond_intact[0] and inv.bond_broken_by_load[0]
 
 
 def test_lowered_strength_breaks_at_the_lower_limit():
     # at step 3000 (load 300 N) the upper sphere's strength drops to 0.5 sigma_t0:
     # f_b = 4 r^2 (sigma_t0 + 0.5 sigma_t0) / 2 = 0.75 * 1080 N = 810 N (eq. 3), within 1 %
     inv, top = column_pair()
-    strength = inv.initial_strength_pa.copy()
+    strength = np.full(len(inv.ids), SIGMA_T0_PA)
 
     def weaken(step):
         if step == 3000:
             strength[top] = 0.5 * SIGMA_T0_PA
-            invert_builder.set_bond_limits(inv, [top], strength)
+            inv.write_limits(inv.bonds_of([top]), strength)
     largest, _, step = pull_until_break(inv, top, (0, 0, 0.01), on_step=weaken)
     expected = float(bonds.bond_tensile_limit_n(SIGMA_T0_PA, 0.5 * SIGMA_T0_PA, R_M))
     assert expected == pytest.approx(0.75 * F_B_N)
@@ -137,17 +166,18 @@ def test_bond_breaks_in_shear_at_the_mohr_coulomb_limit():
     tan_phi = math.tan(CONCRETE.friction_angle_rad)
     assert fn < 0
     assert abs(fs / ((F_B_N + fn) * tan_phi) - 1) < 0.01
-    # a shear-broken bond is not revived by rewriting the limits
-    invert_builder.set_bond_limits(inv, [top], inv.initial_strength_pa)
-    assert inv.bonds.interactions[0].phys.normalAdhesion == 0.0
-    assert not invert_builder.intact_bond_mask(inv).any()
+    # a shear-broken bond is found and then left alone by later strength updates
+    assert inv.check_bonds([0]).tolist() == [0]
+    inv.write_limits([0], np.full(len(inv.ids), SIGMA_T0_PA))
+    assert inv.bond_interactions[0].phys.normalAdhesion == 0.0
 
 
 def load_block(load_fraction):
     """A 3 x 3 x 4 block (bottom layer fixed) whose top spheres are pulled up by a force ramped from 0
     to load_fraction * f_b over 50 periods of the block's slowest mode, then held 20 periods.  Each
     column carries its top force in every vertical bond.  Returns (intact mask, load at first break)."""
-    inv = build(invert_builder.InvertSection(bottom_width_m=0.06, depth_m=0.08, reach_length_m=0.06))
+    inv = build(invert_builder.InvertSection(bottom_width_m=0.06, depth_m=0.08, reach_length_m=0.06),
+                dynamic_layers=3)
     m = CONCRETE.density_kg_m3 * 4 / 3 * math.pi * R_M ** 3
     k = CONCRETE.young_pa * R_M
     O.dt = materials.dem_time_step_s(CONCRETE.young_pa, R_M, R_M, 1.0, CONCRETE.young_pa, R_M,
@@ -157,7 +187,7 @@ def load_block(load_fraction):
     ramp_steps = int(50 * period / O.dt)
     hold_steps = int(20 * period / O.dt)
     top_ids = [int(i) for i, z in zip(inv.ids, inv.centres_m[:, 2]) if np.isclose(z, inv.centres_m[:, 2].max())]
-    n_bonds = len(inv.bonds.pairs)
+    n_bonds = len(inv.bond_pairs)
     load_at_break = None
     for step in range(ramp_steps + hold_steps):
         if step % 10 == 0:
@@ -168,7 +198,8 @@ def load_block(load_fraction):
         if load_at_break is None and O.interactions.countReal() < n_bonds:
             load_at_break = force
             break
-    return invert_builder.intact_bond_mask(inv), load_at_break
+    inv.check_bonds(np.arange(n_bonds))
+    return inv.bond_intact, load_at_break
 
 
 def test_block_under_half_its_breaking_load_stays_intact():
@@ -183,34 +214,30 @@ def test_block_above_its_breaking_load_breaks_at_f_b():
     assert abs(load_at_break / F_B_N - 1) < 0.02
 
 
-def test_set_bond_limits_checks_its_input():
-    inv, top = column_pair()
-    with pytest.raises(ValueError, match="strength_pa"):
-        invert_builder.set_bond_limits(inv, [top], np.ones(5))
-    with pytest.raises(ValueError, match="sphere_indices"):
-        invert_builder.set_bond_limits(inv, [7], inv.initial_strength_pa)
-
-
-def test_released_fragment_is_an_ordinary_free_body():
-    """A sphere that came loose loses the invert's inertia factor, its weight-holding force and the
-    lattice damping: it then falls freely with g (explicit Newton: exact)."""
+def test_released_fragment_is_a_new_free_body_of_true_mass():
+    """A sphere that came loose leaves the invert as a new body (higher id than every invert sphere, so
+    that YADE dispatches the stone law in the order it needs): true mass and inertia, the fragment's
+    material, no weight-holding force, no lattice damping, the velocity it had.  It then falls freely
+    with g (explicit Newton: exact)."""
     cm = materials.add_concrete_material(CONCRETE)
+    gravel = materials.add_gravel_material(materials.ContactMaterial(1e8, 0.25, math.radians(30), 2650.0, 0.5))
     g = np.array([0.5, 0.0, -9.8])
     materials.assemble_engines(g)
     section = invert_builder.InvertSection(bottom_width_m=0.06, depth_m=0.04, reach_length_m=0.06)
-    inv = invert_builder.build_invert(section, R_M, cm, SIGMA_T0_PA, CONCRETE.friction_angle_rad,
-                                      inertia_factor=1e5)
-    top = int(np.flatnonzero(~inv.fixed)[-1])
-    body_id = int(inv.ids[top])
+    inv = invert_builder.build_invert(section, R_M, cm, SIGMA_T0_PA, CONCRETE.friction_angle_rad, inertia_factor=300.0)
+    top = int(np.flatnonzero(inv.dynamic)[-1])
+    old = O.bodies[int(inv.ids[top])]
     true_mass = CONCRETE.density_kg_m3 * 4 / 3 * math.pi * R_M ** 3
-    assert O.bodies[body_id].state.mass == pytest.approx(1e5 * true_mass, rel=1e-12)
-    for bond in O.interactions.withBody(body_id):
-        O.interactions.erase(bond.id1, bond.id2)
-    O.bodies[body_id].state.pos = O.bodies[body_id].state.pos + (0, 0, 1.0)   # clear of the others
-    invert_builder.release_fragments(inv, [body_id])
-    state = O.bodies[body_id].state
-    assert state.mass == pytest.approx(true_mass, rel=1e-12) and not state.isDamped
+    assert old.state.mass == pytest.approx(300.0 * true_mass, rel=1e-12)
+    old.state.pos = old.state.pos + (0, 0, 1.0)      # clear of the others
+    old.state.vel = (0.1, 0.2, 0.3)
+    (body_id,) = inv.release_fragment([top], gravel).tolist()
+    assert not O.bodies[int(inv.ids[top])] and not inv.present[top]
+    assert body_id > inv.ids.max()
+    body = O.bodies[body_id]
+    assert body.state.mass == pytest.approx(true_mass, rel=1e-12) and not body.state.isDamped
+    assert body.material.id == gravel and O.forces.permF(body_id).norm() == 0.0
     O.dt = 1e-4
     for _ in range(20):
         O.step()
-    np.testing.assert_allclose(np.array(list(state.vel)), g * 20 * O.dt, rtol=1e-9)
+    np.testing.assert_allclose(np.array(list(body.state.vel)), np.array([0.1, 0.2, 0.3]) + g * 20 * O.dt, rtol=1e-9)

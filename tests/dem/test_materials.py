@@ -148,15 +148,16 @@ def bonded_block(safety, inertia_factor):
     materials.assemble_engines((0, 0, -9.81), concrete_damping=0.0)     # undamped: the harder stability test
     section = invert_builder.InvertSection(bottom_width_m=0.12, depth_m=0.08, reach_length_m=0.12)
     inv = invert_builder.build_invert(section, 0.01, cm, 2.7e6, CONCRETE.friction_angle_rad,
-                                      inertia_factor=inertia_factor)
+                                      inertia_factor=inertia_factor, dynamic_layers=3)
     O.dt = materials.dem_time_step_s(GRAVEL.young_pa, 0.01, 0.01, 1e9, CONCRETE.young_pa, 0.01,
-                                     CONCRETE.density_kg_m3 * inertia_factor, safety=safety)
-    free = [O.bodies[int(i)].state for i, f in zip(inv.ids, inv.fixed) if not f]
+                                     CONCRETE.density_kg_m3, inertia_factor, safety=safety)
+    free = [O.bodies[int(i)].state for i, d in zip(inv.ids, inv.dynamic) if d]
     v_max = 0.0
     for step in range(3000):
         O.step()
         if step % 10 == 0:
             v_max = max(v_max, max(s.vel.norm() for s in free))
+    inv.check_bonds(np.arange(len(inv.bond_pairs)))
     return inv, v_max
 
 
@@ -174,9 +175,9 @@ def rest_speed_bound_m_s(inertia_factor=1.0):
 @pytest.mark.parametrize("inertia_factor", [1.0, invert_builder.DEFAULT_INERTIA_FACTOR])
 def test_bonded_block_at_rest_stays_at_rest_at_the_default_safety(inertia_factor):
     inv, v_max = bonded_block(materials.DEFAULT_TIME_STEP_SAFETY, inertia_factor)
-    assert len(inv.ids) == 144 and inv.fixed.sum() == 36
+    assert len(inv.ids) == 144 and (~inv.dynamic).sum() == 36
     assert v_max < rest_speed_bound_m_s(inertia_factor)   # factor 1: measured 9.3e-4 m/s, bound 7.0e-3 m/s
-    assert invert_builder.intact_bond_mask(inv).all()
+    assert inv.bond_intact.all()
 
 
 def test_bonded_block_blows_up_with_too_large_a_step():
@@ -184,16 +185,24 @@ def test_bonded_block_blows_up_with_too_large_a_step():
     # (The factor scales every mass alike, so the limit on sqrt(f m / k) is the same with it.)
     inv, v_max = bonded_block(1.0, 1.0)
     assert v_max > 100 * rest_speed_bound_m_s()
-    assert not invert_builder.intact_bond_mask(inv).all()
+    assert not inv.bond_intact.all()
 
 
-def test_time_step_uses_the_stiffest_contact_and_the_smallest_mass():
-    dt = materials.dem_time_step_s(5e10, 0.01, 0.05, 0.05, 3e10, 0.01, 2400.0, safety=1.0)
-    k_gg = 5e10 * 0.05                                       # gravel-gravel, largest members, is stiffest
-    m_c = 2400 * 4 / 3 * math.pi * 1e-6                      # a concrete sphere is lighter than 0.05 kg
-    assert dt == pytest.approx(math.sqrt(m_c / k_gg), rel=1e-12)
+def test_time_step_takes_each_body_with_the_stiffest_spring_it_meets():
+    e_g, r_min, r_max, m_g, e_c, r_c, rho_c = 1e8, 0.01, 0.05, 0.05, 3e10, 0.01, 2400.0
+    m_c = rho_c * 4 / 3 * math.pi * r_c**3
+
+    def kn(e1, r1, e2, r2):
+        return 2 * e1 * r1 * e2 * r2 / (e1 * r1 + e2 * r2)
+    gravel = m_g / max(kn(e_g, r_max, e_g, r_max), kn(e_g, r_max, e_c, r_c))
+    concrete = 300 * m_c / max(kn(e_c, r_c, e_c, r_c), kn(e_g, r_max, e_c, r_c))
+    fragment = m_c / max(kn(e_g, r_c, e_g, r_max), kn(e_g, r_c, e_c, r_c))
+    args = (e_g, r_min, r_max, m_g, e_c, r_c, rho_c, 300.0)
+    assert materials.dem_time_step_s(*args, safety=1.0) == pytest.approx(math.sqrt(min(gravel, concrete)), rel=1e-12)
+    assert materials.dem_time_step_s(*args, with_fragments=True, safety=1.0) == pytest.approx(
+        math.sqrt(min(gravel, concrete, fragment)), rel=1e-12)
     with pytest.raises(ValueError, match="safety"):
-        materials.dem_time_step_s(5e10, 0.01, 0.05, 0.05, 3e10, 0.01, 2400.0, safety=0.0)
+        materials.dem_time_step_s(*args, safety=0.0)
 
 
 def test_engines_in_order_with_a_hook_and_tilted_gravity():
@@ -212,42 +221,3 @@ def test_engines_in_order_with_a_hook_and_tilted_gravity():
     assert np.allclose(np.array(list(O.bodies[s].state.vel)), g * 100 * O.dt, rtol=1e-10)
     with pytest.raises(ValueError, match="gravity_m_s2"):
         materials.assemble_engines((0, 9.81))
-
-
-def _rebound_on_bonded_invert(r_g, inertia_factor):
-    gm = materials.add_gravel_material(GRAVEL)
-    cm = materials.add_concrete_material(CONCRETE)
-    materials.assemble_engines((0, 0, 0))
-    section = invert_builder.InvertSection(bottom_width_m=0.3, depth_m=0.06, reach_length_m=0.3)
-    inv = invert_builder.build_invert(section, 0.01, cm, 2.7e6, CONCRETE.friction_angle_rad,
-                                      inertia_factor=inertia_factor)
-    top = inv.centres_m[np.isclose(inv.centres_m[:, 2], inv.centres_m[:, 2].max())]
-    below = top[np.argmin(np.sum((top[:, :2] - [0.15, 0.0]) ** 2, axis=1))]
-    g = materials.gravel_sphere((below[0], below[1], below[2] + 0.01 + r_g + 1e-9), r_g, gm)
-    O.bodies[g].state.vel = (0, 0, -0.1)
-    # the true-mass concrete sets a small step: the law's own first-order error stays ~1 % (test above)
-    O.dt = materials.dem_time_step_s(GRAVEL.young_pa, r_g, r_g, O.bodies[g].state.mass, CONCRETE.young_pa, 0.01,
-                                     CONCRETE.density_kg_m3)
-    touched = False
-    for _ in range(200000):
-        O.step()
-        if any(i.isReal for i in O.interactions.withBody(g)):
-            touched = True
-        elif touched:
-            break
-    assert invert_builder.intact_bond_mask(inv).all()
-    return O.bodies[g].state.vel[2] / 0.1
-
-
-@pytest.mark.parametrize("r_g", [0.02, 0.075])
-def test_apparent_restitution_on_the_bonded_invert(r_g):
-    """With the default inertia factor a stone rebounds from the bonded invert with the restitution it
-    was given (a massive invert).  Tolerance 6 %: the largest stones (0.15 m) still lose ~5 % of e into
-    the heavy lattice at the default factor (measured table at DEFAULT_INERTIA_FACTOR)."""
-    assert abs(_rebound_on_bonded_invert(r_g, invert_builder.DEFAULT_INERTIA_FACTOR) / GRAVEL.restitution - 1) < 0.06
-
-
-def test_true_mass_lattice_returns_the_impact_energy():
-    """Why the factor exists: with true-mass 0.02 m spheres the undamped lattice stores the impact and
-    gives it back (measured e = 0.89 for e = 0.5)."""
-    assert _rebound_on_bonded_invert(0.02, 1.0) > 0.8
