@@ -179,6 +179,7 @@ class ConcreteInvert:
         self._bond_born = np.zeros(0, dtype=np.int64)
         self.bond_intact = np.zeros(0, dtype=bool)
         self.bond_broken_by_load = np.zeros(0, dtype=bool)     # broken by YADE's law, not with a removed sphere
+        self._intact_count = np.zeros(n, dtype=np.int64)
         self._index_bonds()
 
     # ---------- lattice ----------
@@ -226,10 +227,14 @@ class ConcreteInvert:
         return np.unique(np.concatenate([self._bond_of_sphere[off[k]:off[k + 1]] for k in spheres.tolist()]))
 
     def intact_bond_count(self):
-        """Per sphere: how many intact bonds it has."""
-        n = len(self.ids)
-        pairs = self.bond_pairs[self.bond_intact]
-        return np.bincount(pairs[:, 0], minlength=n) + np.bincount(pairs[:, 1], minlength=n)
+        """Per sphere: how many intact bonds it has (kept up to date as bonds are made and lost)."""
+        return self._intact_count
+
+    def _lose_bonds(self, bonds):
+        """Bonds no longer intact (broken, or gone with a sphere)."""
+        bonds = bonds[self.bond_intact[bonds]]
+        np.subtract.at(self._intact_count, self.bond_pairs[bonds].ravel(), 1)
+        self.bond_intact[bonds] = False
 
     def _bond(self, pairs):
         """Create cohesive bonds between sphere pairs (touching, unloaded); returns their indices."""
@@ -244,6 +249,7 @@ class ConcreteInvert:
         self.bond_pairs = np.concatenate([self.bond_pairs, pairs])
         self.bond_intact = np.concatenate([self.bond_intact, np.ones(len(pairs), dtype=bool)])
         self.bond_broken_by_load = np.concatenate([self.bond_broken_by_load, np.zeros(len(pairs), dtype=bool)])
+        np.add.at(self._intact_count, pairs.ravel(), 1)
         self._cache_bond_wrappers(made)
         self._index_bonds()
         return np.arange(first, len(self.bond_pairs))
@@ -269,7 +275,7 @@ class ConcreteInvert:
             (inters[i].iterMadeReal, phys[i].cohesionBroken) for i in b.tolist()), dtype=np.int64,
             count=2 * b.size).reshape(-1, 2)
         broken = b[(state[:, 0] != self._bond_born[b]) | (state[:, 1] != 0)]
-        self.bond_intact[broken] = False
+        self._lose_bonds(broken)
         self.bond_broken_by_load[broken] = True
         return broken
 
@@ -314,7 +320,7 @@ class ConcreteInvert:
         """Take worn-through spheres out of the scene; their bonds go with them."""
         spheres = np.atleast_1d(np.asarray(spheres, dtype=np.int64))
         for k in spheres.tolist():
-            O.bodies.erase(int(self.ids[k]))
+            retire(int(self.ids[k]))
         self._drop(spheres)
 
     def release_fragment(self, spheres, fragment_material_id):
@@ -334,7 +340,7 @@ class ConcreteInvert:
             new.state.ori = state.ori
             new.state.vel = state.vel
             new.state.angVel = state.angVel
-            O.bodies.erase(int(self.ids[k]))
+            retire(int(self.ids[k]))
             made.append(O.bodies.append(new))
             make_free_body(made[-1])
         self._drop(spheres)
@@ -343,7 +349,7 @@ class ConcreteInvert:
     def _drop(self, spheres):
         self.present[spheres] = False
         self.dynamic[spheres] = False
-        self.bond_intact[self.bonds_of(spheres)] = False
+        self._lose_bonds(self.bonds_of(spheres))
 
     # ---------- state ----------
     def state_dict(self):
@@ -357,11 +363,36 @@ class ConcreteInvert:
         self.bond_pairs = np.array(state["bond_pairs"], dtype=np.int64).reshape(-1, 2)
         self.bond_intact = np.array(state["bond_intact"], dtype=bool)
         self.bond_broken_by_load = np.array(state["bond_broken_by_load"], dtype=bool)
+        pairs = self.bond_pairs[self.bond_intact]
+        self._intact_count = np.bincount(pairs.ravel(), minlength=len(self.ids)).astype(np.int64)
         self.bond_interactions, self._bond_phys, self._bond_born = [], [], np.zeros(0, dtype=np.int64)
         self._cache_bond_wrappers([O.interactions[int(self.ids[a]), int(self.ids[b])] if intact else None
                                    for (a, b), intact in zip(self.bond_pairs.tolist(), self.bond_intact.tolist())])
         self._index_bonds()
 
+
+
+def retire(body_id):
+    """Take a body (a sphere or a stone's clump) out of the mechanics for good: fixed, its mask cleared
+    (the collider pairs it with nothing again), shrunk to a point and moved far below the scene (half a
+    periodic cell's height, or 1 km), so that its interactions, reset here, fail their geometry and are
+    dropped, even between two retired bodies.  The body itself stays in O.bodies: erasing bodies hangs
+    InsertionSortCollider in a periodic cell (YADE 2023.02a, measured)."""
+    body = O.bodies[body_id]
+    spheres = list(body.shape.members) if body.isClump else [body_id]
+    drop_m = 0.5 * O.cell.hSize[2, 2] if O.periodic else 1.0e3
+    body.dynamic = False
+    for sphere_id in spheres + ([body_id] if body.isClump else []):
+        part = O.bodies[sphere_id]
+        if sphere_id in spheres:
+            part.mask = 0
+            part.shape.radius = 1e-9
+        part.state.pos = part.state.pos - (0.0, 0.0, drop_m)
+        part.state.vel = (0.0, 0.0, 0.0)
+        part.state.angVel = (0.0, 0.0, 0.0)
+        O.forces.setPermF(sphere_id, (0.0, 0.0, 0.0))
+        for inter in list(O.interactions.withBodyAll(sphere_id)):
+            O.interactions.erase(inter.id1, inter.id2)
 
 
 def _concrete_ip2():

@@ -156,36 +156,36 @@ def normal_stiffness_n_m(young1_pa, radius1_m, young2_pa, radius2_m):
     return 2.0 * a * b / (a + b)
 
 
-def dem_time_step_s(gravel_young_pa, gravel_min_member_radius_m, gravel_max_member_radius_m,
-                    gravel_min_mass_kg, concrete_young_pa, concrete_radius_m, concrete_density_kg_m3,
-                    concrete_inertia_factor=1.0, with_fragments=False, safety=DEFAULT_TIME_STEP_SAFETY):
-    """dt = safety * min over the moving bodies of sqrt(m / k), each body kind with the stiffest
-    normal spring it can meet (kn grows with E R, so the largest member radii give it):
-    - gravel: the lightest stone against gravel or concrete;
+def dem_time_step_s(stone_mass_kg, stone_member_radius_m, gravel_young_pa, concrete_young_pa, concrete_radius_m,
+                    concrete_density_kg_m3, concrete_inertia_factor=1.0, with_fragments=False,
+                    safety=DEFAULT_TIME_STEP_SAFETY):
+    """dt = safety * min over the moving bodies of sqrt(m / k), each body with the stiffest normal
+    spring it can meet (kn grows with E R):
+    - each stone (stone_mass_kg and its largest member's radius, stone_member_radius_m: arrays, one
+      entry per stone) against the largest member of any stone, or against the concrete;
     - a dynamic concrete sphere (mass times concrete_inertia_factor) on its bonds or under a stone;
     - with_fragments: a free concrete fragment (true mass, the gravel contact law, see
       invert_builder.release_fragment) against a stone or the invert.
     For a 1-D chain the explicit central-difference limit is sqrt(m/k); a bonded cubic packing adds
     shear springs (ks = nu kn) and rotations, which is why the factor is well below 1."""
-    for name, value in (("gravel_young_pa", gravel_young_pa),
-                        ("gravel_min_member_radius_m", gravel_min_member_radius_m),
-                        ("gravel_max_member_radius_m", gravel_max_member_radius_m),
-                        ("gravel_min_mass_kg", gravel_min_mass_kg), ("concrete_young_pa", concrete_young_pa),
-                        ("concrete_radius_m", concrete_radius_m),
-                        ("concrete_density_kg_m3", concrete_density_kg_m3),
+    mass = np.atleast_1d(np.asarray(stone_mass_kg, dtype=float))
+    radius = np.atleast_1d(np.asarray(stone_member_radius_m, dtype=float))
+    if mass.shape != radius.shape or mass.ndim != 1 or mass.size == 0:
+        raise ValueError("stone_mass_kg and stone_member_radius_m must be 1-D arrays of one entry per stone")
+    if not (np.all(np.isfinite(mass) & (mass > 0)) and np.all(np.isfinite(radius) & (radius > 0))):
+        raise ValueError("stone_mass_kg and stone_member_radius_m must be positive and finite")
+    for name, value in (("gravel_young_pa", gravel_young_pa), ("concrete_young_pa", concrete_young_pa),
+                        ("concrete_radius_m", concrete_radius_m), ("concrete_density_kg_m3", concrete_density_kg_m3),
                         ("concrete_inertia_factor", concrete_inertia_factor), ("safety", safety)):
         _check_positive(name, value)
-    if gravel_min_member_radius_m > gravel_max_member_radius_m:
-        raise ValueError("gravel_min_member_radius_m must not exceed gravel_max_member_radius_m")
-    e_g, r_g, e_c, r_c = gravel_young_pa, gravel_max_member_radius_m, concrete_young_pa, concrete_radius_m
-    k_stone_stone = normal_stiffness_n_m(e_g, r_g, e_g, r_g)
-    k_stone_concrete = normal_stiffness_n_m(e_g, r_g, e_c, r_c)
-    k_bond = normal_stiffness_n_m(e_c, r_c, e_c, r_c)
+    e_g, e_c, r_c, r_max = gravel_young_pa, concrete_young_pa, concrete_radius_m, float(radius.max())
+    k_stone = np.maximum(normal_stiffness_n_m(e_g, radius, e_g, r_max), normal_stiffness_n_m(e_g, radius, e_c, r_c))
     concrete_mass_kg = concrete_density_kg_m3 * 4.0 / 3.0 * math.pi * r_c ** 3
-    ratios = [gravel_min_mass_kg / max(k_stone_stone, k_stone_concrete),
-              concrete_inertia_factor * concrete_mass_kg / max(k_bond, k_stone_concrete)]
+    ratios = [float(np.min(mass / k_stone)),
+              concrete_inertia_factor * concrete_mass_kg / max(normal_stiffness_n_m(e_c, r_c, e_c, r_c),
+                                                               normal_stiffness_n_m(e_g, r_max, e_c, r_c))]
     if with_fragments:
-        ratios.append(concrete_mass_kg / max(normal_stiffness_n_m(e_g, r_c, e_g, r_g),
+        ratios.append(concrete_mass_kg / max(normal_stiffness_n_m(e_g, r_c, e_g, r_max),
                                              normal_stiffness_n_m(e_g, r_c, e_c, r_c)))
     return float(safety * math.sqrt(min(ratios)))
 

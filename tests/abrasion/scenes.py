@@ -49,8 +49,8 @@ def stone(centre_m, radius_m, gravel_id, velocity_m_s=(0.0, 0.0, 0.0)):
 
 def time_steps_s(min_stone_radius_m, max_stone_radius_m):
     """(dt, dt with fragments) for lone-sphere stones of these radii on the slab."""
-    mass = GRAVEL.density_kg_m3 * 4 / 3 * math.pi * min_stone_radius_m ** 3
-    args = (GRAVEL.young_pa, min_stone_radius_m, max_stone_radius_m, mass, CONCRETE.young_pa, R_C,
+    radius = np.array([min_stone_radius_m, max_stone_radius_m])
+    args = (GRAVEL.density_kg_m3 * 4 / 3 * math.pi * radius ** 3, radius, GRAVEL.young_pa, CONCRETE.young_pa, R_C,
             CONCRETE.density_kg_m3, invert_builder.DEFAULT_INERTIA_FACTOR)
     return materials.dem_time_step_s(*args), materials.dem_time_step_s(*args, with_fragments=True)
 

@@ -2,6 +2,7 @@
 
 Every test builds a small real YADE scene with the project's invert (tests/abrasion/scenes.py).
 """
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 import scenes
 from yade import O, utils
 from yade.minieigenHP import Matrix3, Vector3
-from yade_scripts import abrasion, materials
+from yade_scripts import abrasion, gravel, materials
 
 
 def _drop(inv, eng, gravel_id, k, diameter_m, speed_m_s, reference=None):
@@ -163,7 +164,8 @@ def test_worn_sphere_passes_its_surplus_to_the_sphere_beneath():
     assert not inv.dynamic[deeper]                  # the third layer starts fixed
     _drop(inv, eng, gravel_id, k, 0.04, 2.0)
     assert eng.fate[k] == abrasion.WORN_THROUGH and k in removed
-    assert not O.bodies[int(inv.ids[k])]            # erased from the scene
+    body = O.bodies[int(inv.ids[k])]                # out of the mechanics: no contact, never paired again
+    assert body.mask == 0 and not body.dynamic and not any(i.isReal for i in O.interactions.withBodyAll(body.id))
     assert eng.booked_energy_j[below] > 0           # it never touched the stone before k was gone...
     assert eng.fate[below] != abrasion.IN_PLACE or eng.gamma_f()[below] > 0
     if eng.fate[below] == abrasion.IN_PLACE:        # ...and if it is still there, the one below it is exposed
@@ -215,24 +217,32 @@ def test_fresh_invert_carries_a_small_stone_without_breaking():
 
 def test_static_heap_stops_booking_once_it_rests():
     """The paper's point against force-based models, with the engine on from the moment the stones
-    land: once the heap rests, the booking rate falls below 1e-3 of that of the same stones moving."""
-    inv, gravel_id = scenes.slab(nx=8, ny=6, layers=3, gravity_m_s2=9.81)
-    eng = scenes.engine(inv, gravel_id, scenes.PAPER, stone_radii_m=(0.015, 0.02))
-    stones = [scenes.stone((x, y, z), r, gravel_id) for x, y, z, r in
-              ((0.05, -0.01, 0.0205, 0.02), (0.09, 0.0, 0.0205, 0.02), (0.07, -0.005, 0.052, 0.015))]
-    scenes.run(eng, 12000)                  # land and settle: the rate decays as the heap stops
+    land: flat stones set down on the invert at the paper's settings; once they rest, the booking rate
+    falls below 1e-3 of that of the same stones moving at 1 m/s.  Measured: the landing books
+    6e-3 J/step over its first 2000 steps, the heap at rest |1e-10| J/step (of both signs: the
+    lattice's residual ringing), the moving stones 0.31 J/step."""
+    inv, gravel_id = scenes.slab(nx=12, ny=10, layers=3, gravity_m_s2=9.81)
+    rng = np.random.default_rng(3)
+    plan = gravel.plan_gravel(0.6, (0.05,), (1.0,), scenes.GRAVEL.density_kg_m3, rng, shape_names=("flat",))
+    plan = dataclasses.replace(plan, orientation_wxyz=np.tile([1.0, 0.0, 0.0, 0.0], (len(plan.mass_kg), 1)))
+    created = gravel.feed_clumps(plan, np.arange(len(plan.mass_kg)), (0.0, -0.1, 0.04), (0.24, 0.1, 0.12),
+                                 (0.0, 0.0, 0.0), gravel_id, rng)
+    for clump_id, members in created:           # lying flat, 0.2 mm above the bed
+        low = min(O.bodies[m].state.pos[2] - O.bodies[m].shape.radius for m in members)
+        O.bodies[clump_id].state.pos = O.bodies[clump_id].state.pos - (0.0, 0.0, low - 2e-4)
+    stones = [clump_id for clump_id, _ in created]
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER, stone_radii_m=(0.007, 0.01))
+    scenes.run(eng, 4000)                       # land and come to rest
     e0 = eng.booked_energy_total_j()
-    n_rest = 4000
-    scenes.run(eng, n_rest)
-    resting_rate = (eng.booked_energy_total_j() - e0) / n_rest
-    for s in stones:
-        O.bodies[s].state.vel = (1.0, 0.0, 0.0)
+    assert e0 > 0
+    scenes.run(eng, 4000)
+    resting_rate = (eng.booked_energy_total_j() - e0) / 4000
+    for clump_id in stones:
+        O.bodies[clump_id].state.vel = (1.0, 0.0, 0.0)
     e1 = eng.booked_energy_total_j()
-    n_move = 1000
-    scenes.run(eng, n_move)
-    moving_rate = (eng.booked_energy_total_j() - e1) / n_move
+    scenes.run(eng, 1000)
+    moving_rate = (eng.booked_energy_total_j() - e1) / 1000
     assert moving_rate > 0
-    # Measured: see the closing figures in bench/README.md.
     assert abs(resting_rate) < 1e-3 * moving_rate
 
 

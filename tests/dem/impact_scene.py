@@ -54,7 +54,7 @@ def drop(design, stone_diameter_m, speed_m_s):
     c = inv.centres_m[hit]
     stone = materials.gravel_sphere((c[0], c[1], c[2] + 0.01 + r + 1e-9), r, gravel_id)
     O.bodies[stone].state.vel = (0.0, 0.0, -speed_m_s)
-    O.dt = materials.dem_time_step_s(GRAVEL.young_pa, r, r, O.bodies[stone].state.mass, concrete.young_pa, 0.01,
+    O.dt = materials.dem_time_step_s(O.bodies[stone].state.mass, r, GRAVEL.young_pa, concrete.young_pa, 0.01,
                                      concrete.density_kg_m3, design.inertia_factor)
     engine = None
     if design.dashpot_on_stone_mass:

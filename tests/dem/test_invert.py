@@ -76,7 +76,7 @@ def test_removing_a_sphere_exposes_the_ones_under_and_beside_it():
     assert not inv.dynamic[third]
     n_bonds = len(inv.bond_pairs)
     inv.remove([top])
-    assert not inv.present[top] and not O.bodies[int(inv.ids[top])]
+    assert not inv.present[top] and O.bodies[int(inv.ids[top])].mask == 0
     newly, new_bonds = inv.update_exposure()
     assert newly.tolist() == [third]                 # now two steps from the hole
     assert O.bodies[int(inv.ids[third])].dynamic
@@ -180,7 +180,7 @@ def load_block(load_fraction):
                 dynamic_layers=3)
     m = CONCRETE.density_kg_m3 * 4 / 3 * math.pi * R_M ** 3
     k = CONCRETE.young_pa * R_M
-    O.dt = materials.dem_time_step_s(CONCRETE.young_pa, R_M, R_M, 1.0, CONCRETE.young_pa, R_M,
+    O.dt = materials.dem_time_step_s(1.0, R_M, CONCRETE.young_pa, CONCRETE.young_pa, R_M,
                                      CONCRETE.density_kg_m3)
     # slowest mode of a 3-mass chain on a fixed end: omega = 2 sqrt(k/m) sin(pi / 14)
     period = 2 * math.pi / (2 * math.sqrt(k / m) * math.sin(math.pi / 14))
@@ -232,7 +232,7 @@ def test_released_fragment_is_a_new_free_body_of_true_mass():
     old.state.pos = old.state.pos + (0, 0, 1.0)      # clear of the others
     old.state.vel = (0.1, 0.2, 0.3)
     (body_id,) = inv.release_fragment([top], gravel).tolist()
-    assert not O.bodies[int(inv.ids[top])] and not inv.present[top]
+    assert O.bodies[int(inv.ids[top])].mask == 0 and not inv.present[top]
     assert body_id > inv.ids.max()
     body = O.bodies[body_id]
     assert body.state.mass == pytest.approx(true_mass, rel=1e-12) and not body.state.isDamped

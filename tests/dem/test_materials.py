@@ -149,7 +149,7 @@ def bonded_block(safety, inertia_factor):
     section = invert_builder.InvertSection(bottom_width_m=0.12, depth_m=0.08, reach_length_m=0.12)
     inv = invert_builder.build_invert(section, 0.01, cm, 2.7e6, CONCRETE.friction_angle_rad,
                                       inertia_factor=inertia_factor, dynamic_layers=3)
-    O.dt = materials.dem_time_step_s(GRAVEL.young_pa, 0.01, 0.01, 1e9, CONCRETE.young_pa, 0.01,
+    O.dt = materials.dem_time_step_s(1e9, 0.01, GRAVEL.young_pa, CONCRETE.young_pa, 0.01,
                                      CONCRETE.density_kg_m3, inertia_factor, safety=safety)
     free = [O.bodies[int(i)].state for i, d in zip(inv.ids, inv.dynamic) if d]
     v_max = 0.0
@@ -189,20 +189,24 @@ def test_bonded_block_blows_up_with_too_large_a_step():
 
 
 def test_time_step_takes_each_body_with_the_stiffest_spring_it_meets():
-    e_g, r_min, r_max, m_g, e_c, r_c, rho_c = 1e8, 0.01, 0.05, 0.05, 3e10, 0.01, 2400.0
+    e_g, e_c, r_c, rho_c = 1e8, 3e10, 0.01, 2400.0
+    mass = np.array([0.05, 2.0])                # a light stone with small members, a heavy one with large
+    member = np.array([0.01, 0.05])
     m_c = rho_c * 4 / 3 * math.pi * r_c**3
 
     def kn(e1, r1, e2, r2):
         return 2 * e1 * r1 * e2 * r2 / (e1 * r1 + e2 * r2)
-    gravel = m_g / max(kn(e_g, r_max, e_g, r_max), kn(e_g, r_max, e_c, r_c))
-    concrete = 300 * m_c / max(kn(e_c, r_c, e_c, r_c), kn(e_g, r_max, e_c, r_c))
-    fragment = m_c / max(kn(e_g, r_c, e_g, r_max), kn(e_g, r_c, e_c, r_c))
-    args = (e_g, r_min, r_max, m_g, e_c, r_c, rho_c, 300.0)
-    assert materials.dem_time_step_s(*args, safety=1.0) == pytest.approx(math.sqrt(min(gravel, concrete)), rel=1e-12)
+    stones = min(m / max(kn(e_g, r, e_g, 0.05), kn(e_g, r, e_c, r_c)) for m, r in zip(mass, member))
+    concrete = 300 * m_c / max(kn(e_c, r_c, e_c, r_c), kn(e_g, 0.05, e_c, r_c))
+    fragment = m_c / max(kn(e_g, r_c, e_g, 0.05), kn(e_g, r_c, e_c, r_c))
+    args = (mass, member, e_g, e_c, r_c, rho_c, 300.0)
+    assert materials.dem_time_step_s(*args, safety=1.0) == pytest.approx(math.sqrt(min(stones, concrete)), rel=1e-12)
     assert materials.dem_time_step_s(*args, with_fragments=True, safety=1.0) == pytest.approx(
-        math.sqrt(min(gravel, concrete, fragment)), rel=1e-12)
+        math.sqrt(min(stones, concrete, fragment)), rel=1e-12)
     with pytest.raises(ValueError, match="safety"):
         materials.dem_time_step_s(*args, safety=0.0)
+    with pytest.raises(ValueError, match="one entry per stone"):
+        materials.dem_time_step_s(mass, member[:1], e_g, e_c, r_c, rho_c)
 
 
 def test_engines_in_order_with_a_hook_and_tilted_gravity():

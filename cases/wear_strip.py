@@ -1,0 +1,243 @@
+"""A patch of the invert's flat bottom under a steady stream of gravel, worn through layer after layer.
+
+What is simulated.  A slab of the paper's concrete (bonded 0.02 m spheres, sigma_t0 = 2.7e6 Pa,
+C_w = 1.1e-7 m3/J; yade_scripts/invert_builder.py and invert_scene.py) in a cell that is periodic
+along the flow and across it: a patch of the channel's bottom away from its sides, with gravel of
+the paper's five sizes circulating over it.  DEM only: the water is not computed.  Its pull stands
+in as a quadratic drag towards the water's velocity plus buoyancy on every stone and fragment
+(yade_scripts/stream.py, C_d = 0.4), on the paper's 1:20 slope.  The stones' solid volume per bed
+area is that of the paper's stream, q_s / (b U) = 0.0083 / (0.6 x 3.3) = 4.2e-3 m (0.6 m bottom
+width assumed, U the Manning velocity of cases/invert.py).
+
+The abrasion model runs as everywhere (yade_scripts/abrasion.py): only what the stones and fragments
+lose at contacts with the concrete is booked, nothing is capped; spheres wear through and leave,
+the ones under them are exposed; bonds break under load against the lowered strengths and spheres
+with no bond left leave as fragments, carried off (taken out of the patch after one strip length).
+The acceleration factor is the paper's 4800 (33.3 h of the experiment in 25 s); at it the most-hit
+place loses three sphere layers in well under the default run.
+
+Run (about 5 minutes on one core of this 2-core machine):
+    yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
+    /usr/bin/python3 cases/wear_strip.py --help            (every parameter and its default)
+Output in DIR: params.json; series.h5 (time series with units: maximum and centre-line depth, worn and
+fractured volume, the plan-view depth map on map_cell_m cells); gravel.pvd and concrete.pvd
+(ParaView: Point Gaussian scaled by radius_m; the concrete carries gamma_f); summary.json.
+"""
+from yade_scripts.launcher import leave_yade_launcher
+
+leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/bin/python3
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
+from yade import O
+
+from coupling.case import parse_case_args, require, write_params
+from coupling.progress import ProgressLog
+from coupling.timeseries import TimeSeriesFile
+from coupling.vtk_output import VtuSeries
+from yade_scripts import gravel as gravel_lib
+from yade_scripts import invert_scene, materials
+from yade_scripts.invert_builder import InvertSection, retire
+from yade_scripts.stream import WaterPull, concrete_frame, stone_frame
+
+
+# ----------------------------------------------------------------------------------------------
+# Parameters
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Strip:
+    length_m: float = 0.6                # along the flow, periodic
+    width_m: float = 0.4                 # across it, periodic
+    layers: int = 6                      # concrete thickness in sphere layers (the lowest is the foundation)
+    bed_slope: float = 1.0 / 20.0        # paper
+
+    def __post_init__(self):
+        for key in ("length_m", "width_m", "bed_slope"):
+            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require(self.layers >= 2, "layers", "must be >= 2", self.layers)
+
+
+@dataclass(frozen=True)
+class Stream:
+    stone_volume_per_bed_area_m: float = 4.2e-3    # the paper's stream (module docstring)
+    water_velocity_m_s: float = 3.3                # Manning velocity of the paper's flow (cases/invert.py)
+    water_density_kg_m3: float = 1000.0
+
+    def __post_init__(self):
+        for key in ("stone_volume_per_bed_area_m", "water_velocity_m_s", "water_density_kg_m3"):
+            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+
+
+@dataclass(frozen=True)
+class Run:
+    end_time_s: float = 1.5
+    output_interval_s: float = 0.05
+    time_step_safety: float = materials.DEFAULT_TIME_STEP_SAFETY
+    seed: int = 1
+
+    def __post_init__(self):
+        for key in ("end_time_s", "output_interval_s", "time_step_safety"):
+            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+
+
+@dataclass(frozen=True)
+class WearStripCase:
+    strip: Strip = field(default_factory=Strip)
+    concrete: invert_scene.Concrete = field(default_factory=invert_scene.Concrete)
+    gravel: invert_scene.Gravel = field(default_factory=invert_scene.Gravel)
+    stream: Stream = field(default_factory=Stream)
+    abrasion: invert_scene.Abrasion = field(default_factory=invert_scene.Abrasion)
+    run: Run = field(default_factory=Run)
+
+
+# ----------------------------------------------------------------------------------------------
+# The scene
+# ----------------------------------------------------------------------------------------------
+def build_scene(p, rng):
+    """Periodic cell, materials, engines, the slab, the stones above it; returns (engine, stone ids, pull)."""
+    O.reset()
+    d = p.concrete.sphere_diameter_m
+    length = d * round(p.strip.length_m / d)       # whole lattice cells, so the lattice closes across the seams
+    width = d * round(p.strip.width_m / d)
+    O.periodic = True
+    O.cell.setBox(length, width, 100.0)
+    gravel_id, concrete_id = invert_scene.add_materials(p.concrete, p.gravel)
+    gravity = invert_scene.gravity_in_channel_frame(p.strip.bed_slope)
+    materials.assemble_engines(gravity, concrete_damping=p.concrete.lattice_damping)
+    O.trackEnergy = True
+    section = InvertSection(bottom_width_m=width, depth_m=p.strip.layers * d, reach_length_m=length)
+    invert = invert_scene.build_concrete(section, p.concrete, concrete_id, origin_m=(0.0, 0.5 * width, 0.0))
+    volume = p.stream.stone_volume_per_bed_area_m * length * width
+    plan = gravel_lib.plan_gravel(volume * p.gravel.density_kg_m3, p.gravel.sizes_m, p.gravel.mass_fractions,
+                                  p.gravel.density_kg_m3, rng)
+    engine = invert_scene.abrasion_engine(invert, p, gravel_id,
+                                          invert_scene.time_steps_s(plan, p.gravel, p.concrete, p.run.time_step_safety))
+    top = float(gravel_lib.bounding_radius_m(plan).max())
+    created = gravel_lib.feed_clumps(plan, np.arange(len(plan.mass_kg)), (0.0, 0.0, top),
+                                     (length, width, top + 0.3), (0.5 * p.stream.water_velocity_m_s, 0.0, 0.0),
+                                     gravel_id, rng)
+    stones = [clump_id for clump_id, _ in created]
+    pull = WaterPull((p.stream.water_velocity_m_s, 0.0, 0.0), p.stream.water_density_kg_m3, gravity)
+    for clump_id in stones:
+        pull.add(clump_id, p.gravel.density_kg_m3)
+    return engine, stones, pull, length, width
+
+
+class Fragments:
+    """Fragments drift with the water; each leaves the patch once it has travelled one strip length."""
+
+    def __init__(self, engine, pull, length_m, density_kg_m3):
+        self.engine, self.pull, self.length_m, self.density_kg_m3 = engine, pull, length_m, density_kg_m3
+        self.start_x = {}
+        self.carried_off = 0
+
+    def update(self):
+        engine = self.engine
+        for body_id in engine.fragment_body_id[engine.fragment_alive].tolist():
+            if body_id not in self.start_x:
+                self.start_x[body_id] = O.bodies[body_id].state.pos[0]
+                self.pull.add(body_id, self.density_kg_m3)
+        gone = [b for b, x0 in self.start_x.items() if O.bodies[b].state.pos[0] - x0 > self.length_m]
+        for body_id in gone:
+            retire(body_id)
+            del self.start_x[body_id]
+        if gone:
+            self.pull.drop(gone)
+            engine.bodies_erased(gone)
+            self.carried_off += len(gone)
+
+
+# ----------------------------------------------------------------------------------------------
+# Run
+# ----------------------------------------------------------------------------------------------
+def main(argv):
+    p, out_dir = parse_case_args(WearStripCase(), argv, __doc__, default_out="runs/wear_strip")
+    rng = np.random.default_rng(p.run.seed)
+    wall_start = time.perf_counter()
+    engine, stones, pull, length, width = build_scene(p, rng)
+    invert = engine.invert
+    fragments = Fragments(engine, pull, length, p.concrete.density_kg_m3)
+    cell = p.abrasion.map_cell_m
+    x_edges = np.linspace(0.0, length, max(1, round(length / cell)) + 1)
+    y_edges = np.linspace(0.0, width, max(1, round(width / cell)) + 1)
+    centre_row = np.argmin(np.abs(0.5 * (y_edges[1:] + y_edges[:-1]) - 0.5 * width))
+    write_params(out_dir, p, "wear_strip")
+    print(f"wear_strip: {length:g} m x {width:g} m patch, {len(invert.ids)} concrete spheres "
+          f"({int(invert.dynamic.sum())} dynamic), {len(invert.bond_pairs)} bonds; {len(stones)} stones; "
+          f"DEM dt = {O.dt:.3g} s ({engine.time_steps_s[1]:.3g} s with fragments); beta = {p.abrasion.beta:g}; "
+          f"OMP threads {O.numThreads}", flush=True)
+    series = TimeSeriesFile(out_dir / "series.h5", parameters=asdict(p), units={
+        "time_s": "s", "max_depth_m": "m", "centre_line_depth_m": "m", "max_layers_worn": "-",
+        "worn_volume_m3": "m3", "fractured_volume_m3": "m3", "booked_energy_j": "J",
+        "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m"},
+        attributes={"map_x_edges_m": x_edges, "map_y_edges_m": y_edges})
+    gravel_frames, concrete_frames = VtuSeries(out_dir, "gravel"), VtuSeries(out_dir, "concrete")
+    progress = ProgressLog(p.run.end_time_s)
+
+    def record():
+        depth = engine.abrasion_depth_m(x_edges, y_edges)
+        s = engine.summary()
+        layers = int(invert_scene.lattice_columns_worn(engine).max())
+        series.append(time_s=O.time, max_depth_m=depth.max(), centre_line_depth_m=depth[:, centre_row].mean(),
+                      max_layers_worn=layers, worn_volume_m3=s["worn_volume_m3"],
+                      fractured_volume_m3=s["fractured_volume_m3"], booked_energy_j=s["booked_energy_j"],
+                      worn_through_spheres=s["worn_through_spheres"], fractured_spheres=s["fractured_spheres"],
+                      depth_map_m=depth)
+        gravel_frames.write(O.time, *stone_frame(stones))
+        concrete_frames.write(O.time, *concrete_frame(engine))
+        progress.report(O.time, force=O.iter == 0, max_depth=f"{1e3 * depth.max():.1f} mm",
+                        layers_worn=layers, worn=s["worn_through_spheres"], fractured=s["fractured_spheres"])
+        return depth
+
+    record()
+    next_output_s = p.run.output_interval_s
+    stepping_wall_s = 0.0
+    while O.time < p.run.end_time_s - 1e-12:
+        started = time.perf_counter()
+        while O.time < min(next_output_s, p.run.end_time_s) - 1e-12:
+            O.step()
+            engine.step()
+            pull.step()
+            if O.iter % 100 == 0:
+                fragments.update()
+        stepping_wall_s += time.perf_counter() - started
+        next_output_s += p.run.output_interval_s
+        depth = record()
+    series.close()
+
+    s = engine.summary()
+    summary = {
+        "case": "wear_strip", "simulated_time_s": O.time, "dem_steps": O.iter, "wall_time_s": time.perf_counter() - wall_start,
+        "dem_wall_time_s": stepping_wall_s, "omp_threads": O.numThreads,
+        "sphere_diameter_m": p.concrete.sphere_diameter_m, "beta": p.abrasion.beta,
+        "c_w_m3_per_j": p.abrasion.c_w_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,
+        "stones": len(stones), "concrete_spheres": len(invert.ids),
+        "lost_energy_j": s["lost_energy_j"], "booked_energy_j": s["booked_energy_j"],
+        "excluded_energy_j": s["excluded_energy_j"],
+        "worn_volume_m3": s["worn_volume_m3"], "fractured_volume_m3": s["fractured_volume_m3"],
+        "abraded_volume_m3": s["abraded_volume_m3"],
+        "worn_through_spheres": s["worn_through_spheres"], "fractured_spheres": s["fractured_spheres"],
+        "fragments_carried_off": fragments.carried_off, "bonds_broken_by_load": s["bonds_broken_by_load"],
+        "max_depth_m": float(depth.max()), "centre_line_depth_m": float(depth[:, centre_row].mean()),
+        "max_layers_worn": int(invert_scene.lattice_columns_worn(engine).max()),
+        "energy_budget_j": invert_scene.energy_budget_j(engine),
+    }
+    tmp = out_dir / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out_dir / "summary.json")
+    print(f"wear_strip: done. {O.time:.3f} s simulated in {O.iter} DEM steps, wall {summary['wall_time_s']:.0f} s; "
+          f"max depth {1e3 * summary['max_depth_m']:.1f} mm ({summary['max_layers_worn']} layers worn), "
+          f"{summary['worn_through_spheres']} spheres worn through, {summary['fractured_spheres']} fractured; "
+          f"worn {summary['worn_volume_m3']:.3g} m3 = C_w x booked {p.abrasion.c_w_m3_per_j * summary['booked_energy_j']:.3g} m3. "
+          f"Results in {out_dir}/", flush=True)
+    return summary
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
