@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from coupling.case import parse_case_args, require, write_params  # noqa: E402
+from fluid.advection import LIMITERS  # noqa: E402
 from fluid.boundary import NoSlipWall, Periodic  # noqa: E402
 from fluid.grid import MacGrid  # noqa: E402
 from fluid.parallel import SlabDecomposition, world  # noqa: E402
@@ -43,7 +44,7 @@ class Cavity:
         require(self.cells >= 8 and self.cells % 2 == 0, "cells", "must be an even integer >= 8", self.cells)
         require(self.steady_tol_per_s > 0, "steady_tol_per_s", "must be > 0", self.steady_tol_per_s)
         require(self.t_max_s > 0, "t_max_s", "must be > 0", self.t_max_s)
-        require(self.limiter in ("koren", "central"), "limiter", "must be koren or central", self.limiter)
+        require(self.limiter in LIMITERS, "limiter", f"must be one of {tuple(LIMITERS)}", self.limiter)
 
 
 def run_cavity(params, comm=None):
@@ -54,8 +55,8 @@ def run_cavity(params, comm=None):
     h = 1.0 / n
     grid = MacGrid((0.0, 0.0, 0.0), (h, h, h), (n, n, 1))
     boundaries = {"x-": NoSlipWall(), "x+": NoSlipWall(), "y-": NoSlipWall(),
-                  "y+": NoSlipWall(velocity_ms=(1.0, 0.0, 0.0)), "z-": Periodic(), "z+": Periodic()}
-    fluid = PhaseProperties(rho_water_kgm3=1.0, mu_water_Pas=1.0 / params.reynolds)
+                  "y+": NoSlipWall(velocity_m_s=(1.0, 0.0, 0.0)), "z-": Periodic(), "z+": Periodic()}
+    fluid = PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=1.0 / params.reynolds)
     solver = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), fluid, SolverSettings(limiter=params.limiter),
                          decomposition=SlabDecomposition(grid, comm))
     solver.set_phi(np.ones(solver.grid.shape))

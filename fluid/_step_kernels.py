@@ -1,8 +1,8 @@
 """Fused numba kernels of the fluid step (everything but the pressure solve).
 
-Each kernel is one pass over padded arrays (grid.py index space, GHOST_LAYERS = 2) that does
-what a chain of numpy shifts and temporaries did before; the numpy twin it replaces is kept
-where tests/fluid/test_step_kernels.py compares the two.  Kernels read neighbours only from
+Each kernel is one pass over padded arrays (grid.py index space, GHOST_LAYERS = 2) in place of
+a chain of numpy shifts and temporaries; its numpy twin is kept where
+tests/fluid/test_step_kernels.py compares the two.  Kernels read neighbours only from
 the ghost layers (filled by GhostFiller: a halo exchange under MPI) and never look at
 boundary conditions.  Entries a stencil cannot reach (the outer ghost layers) are written
 as the numpy twin leaves them or with a finite placeholder; the ghost filler overwrites
@@ -122,11 +122,11 @@ def _shear_viscous_plane(out, tau_1_up, tau_1, ih_b1, tau_2_up, tau_2, ih_b2):
 
 
 @numba.njit(cache=True)
-def _momentum_update_plane(out, rho, u_c, d_mom, f_visc, gravity_force, p_here, p_down, ih_c, dt_s):
-    """out = rho u - dt D(momentum flux) + dt (f_visc + f_gravity - D_c p / h_c)."""
+def _momentum_update_plane(out, rho, u_c, d_mom, f_visc, body_force, p_here, p_down, ih_c, dt_s):
+    """out = rho u - dt D(momentum flux) + dt (f_visc + f_body - D_c p / h_c)."""
     for m in range(out.size):
         grad_p = (p_here[m] - p_down[m]) * ih_c
-        out[m] = rho[m] * u_c[m] - dt_s * d_mom[m] + dt_s * (f_visc[m] + gravity_force[m] - grad_p)
+        out[m] = rho[m] * u_c[m] - dt_s * d_mom[m] + dt_s * (f_visc[m] + body_force[m] - grad_p)
 
 
 @numba.njit(cache=True)
@@ -155,12 +155,12 @@ def _stencil_runs(q, i, di, plane, start, shift, n):
             q[i + 2 * di].reshape(plane)[start + 2 * shift:start + 2 * shift + n])
 
 
-def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressure, gravity_force, dt_s,
+def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressure, body_force, dt_s,
                     inv_h, koren, chunks, rho_new, momentum_new):
     """One forward-Euler momentum stage of one component c (solver._stage_momentum):
 
         rho*     = rho - dt sum_a D_a(U_a R[rho])
-        (rho u)* = rho u - dt sum_a D_a(U_a R[rho] R[u]) + dt (f_visc + f_gravity - D_c p / h_c)
+        (rho u)* = rho u - dt sum_a D_a(U_a R[rho] R[u]) + dt (f_visc + f_body - D_c p / h_c)
 
     with f_visc = D_c(2 mu du_c/dx_c) + sum_{b != c} D_b(tau_cb) (viscous.viscous_force), on
     every node two layers inside the padded box; the outer layers get rho and rho u.  u_c is
@@ -241,7 +241,7 @@ def _momentum_stage(u, v, w, u_c, rho, e_c, tau_1, e_b1, tau_2, e_b2, mu, pressu
                                  tau_2[i].reshape(plane)[start:start + n], ih_b2)
             p_down = pressure[i - ci].reshape(plane)
             _momentum_update_plane(momentum_new[i].reshape(plane)[start:start + n], rho_here, u_here, d_mom, f_visc,
-                                   gravity_force[i].reshape(plane)[start:start + n],
+                                   body_force[i].reshape(plane)[start:start + n],
                                    pressure[i].reshape(plane)[start:start + n],
                                    p_down[start - back_c:start - back_c + n], ih_c, dt_s)
             for j in range(2, n1 - 2):
@@ -345,10 +345,10 @@ def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux):
                 phi_new[i, j, k] = min(max(value, 0.0), 1.0)
 
 
-def _face_means(rho, rho_fluid, gravity, axis, rho_face, rho_fluid_face, gravity_force):
+def _face_means(rho, rho_fluid, axis, rho_face, rho_fluid_face):
     """The cell densities averaged onto the faces normal to `axis` (stencils.avg_bwd: padded
     index 0 along the axis, which has no lower cell, gets half its own cell's value, a ghost
-    refilled before use) and the gravity force density rho_fluid_face * gravity on them."""
+    refilled before use)."""
     n0, n1, n2 = rho.shape
     di, dj, dk = _unit(axis)
     for i in prange(n0):
@@ -359,28 +359,27 @@ def _face_means(rho, rho_fluid, gravity, axis, rho_face, rho_fluid_face, gravity
                 else:
                     low, low_fluid = rho[i - di, j - dj, k - dk], rho_fluid[i - di, j - dj, k - dk]
                 rho_face[i, j, k] = 0.5 * (rho[i, j, k] + low)
-                fluid = 0.5 * (rho_fluid[i, j, k] + low_fluid)
-                rho_fluid_face[i, j, k] = fluid
-                gravity_force[i, j, k] = fluid * gravity
+                rho_fluid_face[i, j, k] = 0.5 * (rho_fluid[i, j, k] + low_fluid)
 
 
-def _heun_mean(rho_start, rho_stage, out):
-    """out = (rho_start + rho_stage) / 2: the face density that ends the Heun step."""
+def _stage_mean(rho_start, rho_stage, a, b_over_a, out):
+    """out = a (rho_start + (b / a) rho_stage): the face density of a Shu-Osher stage
+    a q^n + b q* (fluid/integrators.py); for a = b = 1/2 the Heun mean (rho^n + rho*) / 2."""
     n0, n1, n2 = out.shape
     for i in prange(n0):
         for j in range(n1):
             for k in range(n2):
-                out[i, j, k] = 0.5 * (rho_start[i, j, k] + rho_stage[i, j, k])
+                out[i, j, k] = a * (rho_start[i, j, k] + b_over_a * rho_stage[i, j, k])
 
 
-def _heun_velocity(rho_start, u_start, momentum_stage, rho_end, out):
-    """out = (rho_start u_start + (rho u) of the second stage) / 2 / rho_end: the velocity
-    that ends the Heun step, before its projection."""
+def _stage_velocity(rho_start, u_start, momentum_stage, rho_end, a, b_over_a, out):
+    """out = a (rho_start u_start + (b / a) (rho u)*) / rho_end: the velocity of a Shu-Osher
+    stage, before its projection (rho_end from _stage_mean)."""
     n0, n1, n2 = out.shape
     for i in prange(n0):
         for j in range(n1):
             for k in range(n2):
-                out[i, j, k] = (0.5 * (rho_start[i, j, k] * u_start[i, j, k] + momentum_stage[i, j, k])
+                out[i, j, k] = (a * (rho_start[i, j, k] * u_start[i, j, k] + b_over_a * momentum_stage[i, j, k])
                                 / rho_end[i, j, k])
 
 
@@ -560,7 +559,7 @@ def _stable_dt_rates(u, v, w, forced_x, forced_y, forced_z, solid_x, solid_y, so
                 nu[i, j, k] = value
 
 
-_KERNELS = ("edge_stresses", "momentum_stage", "vof_sweep", "face_means", "heun_mean", "heun_velocity",
+_KERNELS = ("edge_stresses", "momentum_stage", "vof_sweep", "face_means", "stage_mean", "stage_velocity",
             "non_finite_sum", "minimum", "cell_properties", "solid_on_faces", "forcing", "solid_force_axis",
             "divergence", "project_axis", "stable_dt_rates")
 _REASSOCIATING = ("non_finite_sum",)

@@ -45,15 +45,47 @@ inversion), has exactly the flux bounds above, and keeps an interface within abo
 with beta = 3.5.  The sweep order cycles x-y-z, y-z-x, z-x-y over steps to avoid a
 directional bias.
 """
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 
 from . import _step_kernels
 from ._advection_kernels import koren_face_values
 from .grid import CENTRE
+from .registry import Registry
 from .stencils import shift_up, shift_down, avg_fwd, avg_bwd, diff_bwd
 
-LIMITERS = ("koren", "central")
+
+
+@dataclass(frozen=True)
+class Limiter:
+    """A reconstruction R of the momentum transport: `face_values(q, u_cv, axis)` gives q on the CV
+    faces (entry m between nodes m and m+1); `koren` selects the fused kernel's Koren branch
+    (_step_kernels.momentum_stage), False its central average.  `order`: the spatial order the
+    transport keeps with it on smooth fields (tests/fluid/test_convergence.py checks it)."""
+    name: str
+    order: int
+    koren: bool
+    face_values: object
+    source: str
+
+
+def _central_face_values(q, u_cv, axis):
+    return 0.5 * (q + shift_up(q, axis))
+
+
+LIMITERS = Registry("limiter", (
+    Limiter("koren", 2, True, koren_face_values,
+            "Koren (1993), 'A robust upwind discretization method for advection, diffusion and source "
+            "terms', in Vreugdenhil & Koren (eds.), Numerical Methods for Advection-Diffusion Problems, "
+            "Vieweg, 117-138: kappa = 1/3, TVD"),
+    Limiter("central", 2, False, _central_face_values,
+            "the unlimited mean of the two nodes (second-order central differencing; not TVD, for "
+            "single-phase smooth-flow checks)"),
+))
+
+
 THINC_BETA = _step_kernels.THINC_BETA
 THINC_EPS = _step_kernels.THINC_EPS
 
@@ -68,14 +100,11 @@ def face_velocity_on_cv(velocity, location, axis):
     return shift_up(on_faces, axis)
 
 
-def reconstruct(q, u_cv, axis, limiter):
-    """Upwind-biased value of q on the CV faces (entry m between nodes m and m+1): 'koren'
-    (the numba kernel, twin of `koren_numpy`) or 'central' (the plain average)."""
-    if limiter == "central":
-        return 0.5 * (q + shift_up(q, axis))
-    if limiter != "koren":
-        raise ValueError(f"limiter must be one of {LIMITERS} (got {limiter!r})")
-    return koren_face_values(q, u_cv, axis)
+def reconstruct(q, u_cv, axis, limiter_name):
+    """Upwind-biased value of q on the CV faces (entry m between nodes m and m+1) by the
+    registered limiter `limiter_name` (LIMITERS; Koren's is the numba kernel, twin of
+    `koren_numpy`)."""
+    return LIMITERS.entry(limiter_name).face_values(q, u_cv, axis)
 
 
 def koren_numpy(q, u_cv, axis):
@@ -97,14 +126,13 @@ def koren_numpy(q, u_cv, axis):
     return q_up + 0.5 * psi_b
 
 
-def momentum_stage(velocity, rho_face, pressure, mu_cell, gravity_force, dt_s, spacing_m, limiter):
+def momentum_stage(velocity, rho_face, pressure, mu_cell, body_force, dt_s, spacing_m, limiter_name):
     """One forward-Euler momentum stage for the three components, fused in one numba kernel
     per component (_step_kernels.momentum_stage): the advection of (rho_f, rho_f u) below,
-    plus dt times the viscous force (viscous.viscous_force with mu_cell), gravity_force and
-    -grad p.  Returns (rho_face_new, momentum_new), lists over components, padded arrays
+    plus dt times the viscous force (viscous.viscous_force with mu_cell), body_force (per
+    component, N/m^3 on its faces) and -grad p.  Returns (rho_face_new, momentum_new), lists over components, padded arrays
     (only the interior is meaningful).  Numpy twin: transport_momentum + viscous_force."""
-    if limiter not in LIMITERS:
-        raise ValueError(f"limiter must be one of {LIMITERS} (got {limiter!r})")
+    koren = LIMITERS.entry(limiter_name).koren
     kernels = _step_kernels.kernels()
     inv_h = tuple(1.0 / float(h) for h in spacing_m)
     tau = {(0, 1): np.empty_like(mu_cell), (0, 2): np.empty_like(mu_cell), (1, 2): np.empty_like(mu_cell)}
@@ -117,14 +145,14 @@ def momentum_stage(velocity, rho_face, pressure, mu_cell, gravity_force, dt_s, s
         momentum = np.empty_like(rho)
         kernels.momentum_stage(*velocity, velocity[c], rho_face[c], units[c],
                                tau[min(b1, c), max(b1, c)], units[b1], tau[min(b2, c), max(b2, c)], units[b2],
-                               mu_cell, pressure, gravity_force[c], float(dt_s), inv_h, limiter == "koren",
+                               mu_cell, pressure, body_force[c], float(dt_s), inv_h, koren,
                                numba.get_num_threads() if kernels.parallel else 1, rho, momentum)
         rho_new.append(rho)
         momentum_new.append(momentum)
     return rho_new, momentum_new
 
 
-def transport_momentum(velocity, rho_face, dt_s, spacing_m, limiter):
+def transport_momentum(velocity, rho_face, dt_s, spacing_m, limiter_name):
     """One forward-Euler advection of (rho_f, rho_f u) for the three components (the numpy
     twin of the advection part of momentum_stage).
 
@@ -138,8 +166,8 @@ def transport_momentum(velocity, rho_face, dt_s, spacing_m, limiter):
         d_mom = np.zeros_like(rho)
         for axis in range(3):
             u_cv = face_velocity_on_cv(velocity, component, axis)
-            mass_flux = u_cv * reconstruct(rho, u_cv, axis, limiter)
-            momentum_flux = mass_flux * reconstruct(u, u_cv, axis, limiter)
+            mass_flux = u_cv * reconstruct(rho, u_cv, axis, limiter_name)
+            momentum_flux = mass_flux * reconstruct(u, u_cv, axis, limiter_name)
             d_rho += diff_bwd(mass_flux, axis) / spacing_m[axis]
             d_mom += diff_bwd(momentum_flux, axis) / spacing_m[axis]
         rho_new.append(rho - dt_s * d_rho)

@@ -11,15 +11,21 @@ solid cells are forced to the rigid velocity); it defaults to mu_w so that the v
 time-step limit is the water's.
 
 One step, in order (Basilisk-like stages; each is a method below):
- 1. solid:      take alpha_s, u_solid, rho_s from the coupling;
- 2. properties: rho, mu at t^n;
- 3. forcing:    direct forcing of the face velocities towards u_solid (see below);
-    momentum:   two Heun (SSP-RK2) stages; each stage is
-                advection of (rho_f, rho_f u) with the same fluxes (advection.py),
-                viscous stress divergence (+ Smagorinsky), gravity, minus grad p^n (incremental
-                pressure), and projection;
- 4. vof:        advance phi with u^{n+1} (Weymouth & Yue split sweeps, WLIC-weighted THINC fluxes, conservative, bounded);
- 5. solid force: the force density the fluid puts on the solid in each cell.
+ 1. solid:      take alpha_s, u_solid, rho_s from the coupling (_stage_solid);
+ 2. properties: rho, mu at t^n (_cell_properties), their face means (_face_means), and the
+                registered viscosity contributions (the Smagorinsky model with `les`) on each
+                stage's velocity (_viscosity);
+ 3. forcing:    direct forcing of the face velocities towards u_solid (_stage_forcing, see below);
+ 4. acceleration: the registered body forces at t^n, gravity first (_body_force;
+                fluid/contributions.py);
+ 5. momentum:   the stages of the registered time integrator (fluid/integrators.py; SSP-RK2 by
+                default); each stage is advection of (rho_f, rho_f u) with the same fluxes
+                (advection.py), viscous stress divergence, body forces, minus grad p (incremental
+                pressure) (_stage_momentum), then the Shu-Osher combination (_stage_combination)
+                and a projection (_stage_projection);
+ 6. vof:        advance phi with u^{n+1} (Weymouth & Yue split sweeps, WLIC-weighted THINC fluxes,
+                conservative, bounded; _stage_vof);
+ 7. solid force: the force density the fluid puts on the solid in each cell (_stage_solid_force).
 
 Gravity acts on the FLUID phases only, with force density (phi rho_w + (1 - phi) rho_a) g on
 each face: the solid's weight is applied by the DEM.  With this and the incremental pressure,
@@ -51,10 +57,12 @@ from . import advection
 from ._builds import threaded
 from ._step_kernels import all_finite, kernels
 from .boundary import GhostFiller, Periodic
+from .contributions import FaceDensities, Gravity, SmagorinskyViscosity
 from .grid import CENTRE, GHOST_LAYERS
+from .integrators import TIME_INTEGRATORS
 from .parallel import SlabDecomposition
 from .pressure import PressureSolver, PressureNotConverged
-from .viscous import smagorinsky_viscosity, SMAGORINSKY_CONSTANT
+from .viscous import SMAGORINSKY_CONSTANT
 
 
 class FluidStepError(RuntimeError):
@@ -64,22 +72,22 @@ class FluidStepError(RuntimeError):
 
 @dataclass(frozen=True)
 class PhaseProperties:
-    rho_water_kgm3: float = 998.2    # 20 C
-    rho_air_kgm3: float = 1.204
-    mu_water_Pas: float = 1.002e-3
-    mu_air_Pas: float = 1.813e-5
-    rho_solid_kgm3: float = 2650.0   # gravel (quartz) default when the coupling gives none
-    mu_solid_Pas: float = None       # None: same as water (see module doc)
+    rho_water_kg_m3: float = 998.2    # 20 C
+    rho_air_kg_m3: float = 1.204
+    mu_water_Pa_s: float = 1.002e-3
+    mu_air_Pa_s: float = 1.813e-5
+    rho_solid_kg_m3: float = 2650.0   # gravel (quartz) default when the coupling gives none
+    mu_solid_Pa_s: float = None       # None: same as water (see module doc)
 
     def __post_init__(self):
-        for name in ("rho_water_kgm3", "rho_air_kgm3", "mu_water_Pas", "mu_air_Pas", "rho_solid_kgm3"):
+        for name in ("rho_water_kg_m3", "rho_air_kg_m3", "mu_water_Pa_s", "mu_air_Pa_s", "rho_solid_kg_m3"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0 (got {value!r})")
-        if self.mu_solid_Pas is None:
-            object.__setattr__(self, "mu_solid_Pas", self.mu_water_Pas)
-        elif not (np.isfinite(self.mu_solid_Pas) and self.mu_solid_Pas > 0):
-            raise ValueError(f"mu_solid_Pas must be > 0 (got {self.mu_solid_Pas!r})")
+        if self.mu_solid_Pa_s is None:
+            object.__setattr__(self, "mu_solid_Pa_s", self.mu_water_Pa_s)
+        elif not (np.isfinite(self.mu_solid_Pa_s) and self.mu_solid_Pa_s > 0):
+            raise ValueError(f"mu_solid_Pa_s must be > 0 (got {self.mu_solid_Pa_s!r})")
 
 
 @dataclass(frozen=True)
@@ -87,7 +95,8 @@ class SolverSettings:
     cfl: float = 0.45               # on sum_a |u_a| dt / h_a; the split VOF needs <= 0.5 per direction
     viscous_safety: float = 0.8     # fraction of the explicit diffusion limit
     dt_min_s: float = 1e-9          # a stable step below this is an error, not a crawl
-    limiter: str = "koren"
+    limiter: str = "koren"          # a name in advection.LIMITERS
+    time_integrator: str = "ssp-rk2"  # a name in integrators.TIME_INTEGRATORS
     les: bool = False
     smagorinsky_constant: float = SMAGORINSKY_CONSTANT
     pressure_rel_tol: float = 1e-8
@@ -100,8 +109,8 @@ class SolverSettings:
             raise ValueError(f"viscous_safety must be in (0, 1] (got {self.viscous_safety!r})")
         if not self.dt_min_s > 0:
             raise ValueError(f"dt_min_s must be > 0 (got {self.dt_min_s!r})")
-        if self.limiter not in advection.LIMITERS:
-            raise ValueError(f"limiter must be one of {advection.LIMITERS} (got {self.limiter!r})")
+        advection.LIMITERS.entry(self.limiter)
+        TIME_INTEGRATORS.entry(self.time_integrator)
         if not self.smagorinsky_constant >= 0:
             raise ValueError(f"smagorinsky_constant must be >= 0 (got {self.smagorinsky_constant!r})")
 
@@ -112,10 +121,10 @@ class StepReport:
     time_s: float                   # time at the end of the step
     dt_s: float
     dt_limit_s: float               # the largest stable dt at the start of the step
-    pressure_iterations: tuple      # per projection
+    pressure_iterations: tuple      # per projection (one per stage of the time integrator)
     pressure_residual: float        # largest relative residual of the projections
     max_divergence_per_s: float     # max |div u| after the step
-    max_velocity_ms: float
+    max_velocity_m_s: float
     water_volume_m3: float
     water_inflow_m3: float          # net water volume that entered through the boundary this step
 
@@ -129,7 +138,7 @@ class FluidSolver:
     `self.grid`, so that on one rank they are the whole grid's.  `step`, `state_dict`,
     `load_state_dict`, `gather_fields` and `water_volume_m3` are collective: every rank calls them."""
 
-    def __init__(self, grid, boundaries, gravity_ms2, properties=PhaseProperties(),
+    def __init__(self, grid, boundaries, gravity_m_s2, properties=PhaseProperties(),
                  settings=SolverSettings(), decomposition=None):
         if decomposition is None:
             decomposition = SlabDecomposition(grid, periodic_x=isinstance(boundaries.get("x-"), Periodic))
@@ -137,12 +146,13 @@ class FluidSolver:
         self.global_grid = grid
         self.ghosts = GhostFiller(grid, boundaries, decomposition)
         self.grid = grid = decomposition.block
-        gravity = np.asarray(gravity_ms2, dtype=float)
-        if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
-            raise ValueError(f"gravity_ms2 must be 3 finite numbers (got {gravity_ms2!r})")
-        self.gravity_ms2 = gravity
+        gravity = Gravity(gravity_m_s2)
+        self.gravity_m_s2 = gravity.gravity_m_s2
         self.properties = properties
         self.settings = settings
+        self.integrator = TIME_INTEGRATORS.entry(settings.time_integrator)
+        self.body_forces = [gravity]        # fluid/contributions.py; gravity always first
+        self.viscosity_contributions = [SmagorinskyViscosity(settings.smagorinsky_constant)] if settings.les else []
         self._pressure = PressureSolver(self.global_grid.shape, grid.spacing_m, self.ghosts.pressure_boundary(),
                                         rel_tol=settings.pressure_rel_tol,
                                         max_iterations=settings.pressure_max_iterations, parallel=threaded(),
@@ -153,12 +163,26 @@ class FluidSolver:
         self._alpha_s = grid.zeros()
         self._alpha_forced = grid.zeros()   # the share the forcing acts on (<= alpha_s)
         self._u_solid = [grid.zeros() for _ in range(3)]
-        self._rho_solid = np.full(grid.padded_shape, properties.rho_solid_kgm3)
+        self._rho_solid = np.full(grid.padded_shape, properties.rho_solid_kg_m3)
         self._solid_force = np.zeros((3,) + grid.shape)
         self._alpha_face_before = None      # the face fractions of the previous step
         self.time_s = 0.0
         self.step_index = 0
         self.water_inflow_total_m3 = 0.0
+
+    # --- contributions ----------------------------------------------------------------------
+    def add_body_force(self, contribution):
+        """Register a body force (fluid/contributions.py) for every later step."""
+        if not callable(getattr(contribution, "face_force_density", None)):
+            raise TypeError(f"a body force needs a face_force_density(faces) method (got {contribution!r})")
+        self.body_forces.append(contribution)
+
+    def add_viscosity(self, contribution):
+        """Register a viscosity contribution (fluid/contributions.py) for every later step."""
+        if not callable(getattr(contribution, "cell_viscosity", None)):
+            raise TypeError(f"a viscosity contribution needs a cell_viscosity(solver, velocity, rho_cell) "
+                            f"method (got {contribution!r})")
+        self.viscosity_contributions.append(contribution)
 
     # --- state access -----------------------------------------------------------------------
     @property
@@ -302,8 +326,7 @@ class FluidSolver:
         grid, h = self.grid, self.grid.spacing_m
         _, u_solid_face, forced_face = self._solid_on_faces()
         rho_c, _, mu_c = self._cell_properties(self._phi, self._alpha_s, self._rho_solid)
-        if self.settings.les:
-            mu_c = mu_c + self._eddy_viscosity(self._velocity, rho_c)
+        mu_c = self._viscosity(mu_c, self._velocity, rho_c)
         # Kinematic viscosity seen by each face's momentum: the larger viscosity of its two
         # cells over the face density (the momentum of a face next to water, in air, must not
         # be diffused explicitly with the water's viscosity over the air's density).
@@ -315,7 +338,7 @@ class FluidSolver:
             dt_adv = np.where(rate > 0, self.settings.cfl / np.where(rate > 0, rate, 1.0), np.inf)
         # Gravity: a parcel starting from rest must not fall more than cfl cells in one step,
         # g dt^2 <= cfl h  (the usual body-force limit of explicit VOF codes, e.g. Kang et al. 2000).
-        g_rate = max((abs(self.gravity_ms2[a]) / h[a] for a in range(3)), default=0.0)
+        g_rate = max((abs(self.gravity_m_s2[a]) / h[a] for a in range(3)), default=0.0)
         dt_grav = np.full(grid.shape, np.sqrt(self.settings.cfl / g_rate) if g_rate > 0 else np.inf)
         candidates = (("advection (CFL)", dt_adv), ("viscous diffusion", dt_visc), ("gravity", dt_grav))
         best = None
@@ -353,40 +376,42 @@ class FluidSolver:
                                  f"{dt_limit:.6e} s set by cell {cell}")
 
         rho_c, rho_fluid_c, mu_c = self._cell_properties(self._phi, self._alpha_s, self._rho_solid)
-        rho_face, rho_fluid_face, gravity_force = self._face_means(rho_c, rho_fluid_c)
+        rho_face, rho_fluid_face = self._face_means(rho_c, rho_fluid_c)
         alpha_face, u_solid_face, forced_face = self._solid_on_faces()
         velocity0 = self._stage_forcing(forced_face, u_solid_face)
-        p0 = self._pressure_field
-        rho1, mom1 = self._stage_momentum(velocity0, rho_face, p0, mu_c, rho_c, gravity_force, dt_s)
-        velocity1 = [m / r for m, r in zip(mom1, rho1)]
-        dp1, info1 = self._stage_projection(velocity1, rho1, dt_s, n, "1")
-        p1 = p0 + dp1
+        body_force = self._body_force(FaceDensities(tuple(rho_face), tuple(rho_fluid_face), tuple(alpha_face)))
 
-        rho2, mom2 = self._stage_momentum(velocity1, rho1, p1, mu_c, rho_c, gravity_force, dt_s)
-        rho_end, velocity2 = self._heun_end(rho_face, velocity0, rho2, mom2)
-        dp2, info2 = self._stage_projection(velocity2, rho_end, dt_s, n, "2")
-        p2 = p1 + dp2
-        self.ghosts.fill_centre(p2, "pressure")
+        velocity, rho, pressure, infos = velocity0, rho_face, self._pressure_field, []
+        for k, (a, b) in enumerate(self.integrator.stages):
+            rho_stage, momentum = self._stage_momentum(velocity, rho, pressure, mu_c, rho_c, body_force, dt_s)
+            if a == 0.0:
+                rho, velocity = rho_stage, [m / r for m, r in zip(momentum, rho_stage)]
+            else:
+                rho, velocity = self._stage_combination(a, b, rho_face, velocity0, rho_stage, momentum)
+            dp, info = self._stage_projection(velocity, rho, dt_s, n, str(k + 1))
+            pressure = pressure + dp
+            infos.append(info)
+        self.ghosts.fill_centre(pressure, "pressure")
 
-        phi_new, inflow_m3 = self._stage_vof(velocity2, dt_s)
-        solid_force = self._stage_solid_force(velocity2, dt_s, alpha_face, forced_face, u_solid_face, rho_face,
+        phi_new, inflow_m3 = self._stage_vof(velocity, dt_s)
+        solid_force = self._stage_solid_force(velocity, dt_s, alpha_face, forced_face, u_solid_face, rho_face,
                                               rho_fluid_face)
-        self._check_finite(n, velocity2, phi_new, p2)
+        self._check_finite(n, velocity, phi_new, pressure)
 
-        self._velocity, self._phi, self._pressure_field = velocity2, phi_new, p2
+        self._velocity, self._phi, self._pressure_field = velocity, phi_new, pressure
         self._solid_force = solid_force
         self._alpha_face_before = forced_face
         self.time_s += dt_s
         self.step_index += 1
         self.water_inflow_total_m3 += inflow_m3
-        divergence = self._divergence(velocity2)[self.grid.interior(CENTRE)]
+        divergence = self._divergence(velocity)[self.grid.interior(CENTRE)]
         d = self.decomposition
         return StepReport(
             step_index=n, time_s=self.time_s, dt_s=float(dt_s), dt_limit_s=dt_limit,
-            pressure_iterations=(info1.iterations, info2.iterations),
-            pressure_residual=float(max(info1.relative_residual, info2.relative_residual)),
+            pressure_iterations=tuple(info.iterations for info in infos),
+            pressure_residual=float(max(info.relative_residual for info in infos)),
             max_divergence_per_s=d.max(float(np.max(np.abs(divergence)))),
-            max_velocity_ms=d.max(float(max(np.max(np.abs(self.grid.from_padded(velocity2[a], a)))
+            max_velocity_m_s=d.max(float(max(np.max(np.abs(self.grid.from_padded(velocity[a], a)))
                                             for a in range(3)))),
             water_volume_m3=self.water_volume_m3(), water_inflow_m3=inflow_m3)
 
@@ -432,13 +457,23 @@ class FluidSolver:
     def _cell_properties(self, phi, alpha, rho_solid):
         pp = self.properties
         rho, rho_fluid, mu = np.empty_like(phi), np.empty_like(phi), np.empty_like(phi)
-        kernels().cell_properties(phi, alpha, rho_solid, pp.rho_water_kgm3, pp.rho_air_kgm3, pp.mu_water_Pas,
-                                  pp.mu_air_Pas, pp.mu_solid_Pas, rho, rho_fluid, mu)
+        kernels().cell_properties(phi, alpha, rho_solid, pp.rho_water_kg_m3, pp.rho_air_kg_m3, pp.mu_water_Pa_s,
+                                  pp.mu_air_Pa_s, pp.mu_solid_Pa_s, rho, rho_fluid, mu)
         return rho, rho_fluid, mu
 
-    def _eddy_viscosity(self, velocity, rho_c):
-        mu_t = smagorinsky_viscosity(velocity, rho_c, self.grid.spacing_m, self.settings.smagorinsky_constant)
-        return self.ghosts.fill_centre(mu_t, "scalar")
+    def _viscosity(self, mu_c, velocity, rho_c):
+        """mu_c plus every registered viscosity contribution on `velocity` (module doc, stage 2)."""
+        for contribution in self.viscosity_contributions:
+            mu_c = mu_c + contribution.cell_viscosity(self, velocity, rho_c)
+        return mu_c
+
+    def _body_force(self, faces):
+        """Per axis, the sum of the registered body forces on the faces (N/m^3), gravity first."""
+        total = None
+        for contribution in self.body_forces:
+            force = contribution.face_force_density(faces)
+            total = list(force) if total is None else [t + f for t, f in zip(total, force)]
+        return total
 
     def _solid_on_faces(self):
         """(alpha_f, u_s,f, forced alpha_f): face means of the cells' solid fractions, the
@@ -483,11 +518,11 @@ class FluidSolver:
                 self.ghosts.fill_centre(phi, "phi")
         return phi, self.decomposition.sum(inflow_cells) * self.grid.cell_volume_m3
 
-    def _stage_momentum(self, velocity, rho_face, pressure, mu_c, rho_c, gravity_force, dt_s):
-        """Advection (mass-consistent), viscous, gravity and -grad p over dt_s, forward Euler.
+    def _stage_momentum(self, velocity, rho_face, pressure, mu_c, rho_c, body_force, dt_s):
+        """Advection (mass-consistent), viscous, body forces and -grad p over dt_s, forward Euler.
         Returns (rho_face*, momentum*)."""
-        mu_total = mu_c + self._eddy_viscosity(velocity, rho_c) if self.settings.les else mu_c
-        rho_new, momentum = advection.momentum_stage(velocity, rho_face, pressure, mu_total, gravity_force, dt_s,
+        mu_total = self._viscosity(mu_c, velocity, rho_c)
+        rho_new, momentum = advection.momentum_stage(velocity, rho_face, pressure, mu_total, body_force, dt_s,
                                                      self.grid.spacing_m, self.settings.limiter)
         for a in range(3):
             self.ghosts.fill_face_scalar(rho_new[a], a)
@@ -496,26 +531,27 @@ class FluidSolver:
     def _face_means(self, rho_c, rho_fluid_c):
         """Per axis: the mixture density on the faces (ghosts filled like every advected field:
         the transport's limited stencil reads two faces beyond a slab's first face, at a cut the
-        neighbour's), the fluid-phase density on them and its gravity force density."""
-        rho_face, rho_fluid_face, gravity_force = [], [], []
+        neighbour's) and the fluid-phase density on them."""
+        rho_face, rho_fluid_face = [], []
         for a in range(3):
-            face, fluid, gravity = (np.empty_like(rho_c) for _ in range(3))
-            kernels().face_means(rho_c, rho_fluid_c, float(self.gravity_ms2[a]), a, face, fluid, gravity)
+            face, fluid = np.empty_like(rho_c), np.empty_like(rho_c)
+            kernels().face_means(rho_c, rho_fluid_c, a, face, fluid)
             rho_face.append(self.ghosts.fill_face_scalar(face, a))
             rho_fluid_face.append(fluid)
-            gravity_force.append(gravity)
-        return rho_face, rho_fluid_face, gravity_force
+        return rho_face, rho_fluid_face
 
-    def _heun_end(self, rho_face, velocity0, rho2, mom2):
-        """The Heun average that ends the step: rho_end = (rho^n + rho**) / 2 (ghosts filled) and
-        u = (rho^n u^n + (rho u)**) / 2 / rho_end, before the last projection."""
+    def _stage_combination(self, a, b, rho_face, velocity0, rho_stage, momentum):
+        """A Shu-Osher stage a q^n + b q* (fluid/integrators.py): rho = a (rho^n + (b/a) rho*)
+        (ghosts filled) and u = a (rho^n u^n + (b/a) (rho u)*) / rho, before its projection; for
+        SSP-RK2's last stage the Heun mean (rho^n + rho*) / 2, (rho^n u^n + (rho u)*) / 2 / rho."""
         rho_end, velocity = [], []
-        for a in range(3):
-            rho = np.empty_like(rho_face[a])
-            kernels().heun_mean(rho_face[a], rho2[a], rho)
-            rho_end.append(self.ghosts.fill_face_scalar(rho, a))
+        for axis in range(3):
+            rho = np.empty_like(rho_face[axis])
+            kernels().stage_mean(rho_face[axis], rho_stage[axis], float(a), float(b / a), rho)
+            rho_end.append(self.ghosts.fill_face_scalar(rho, axis))
             u = np.empty_like(rho)
-            kernels().heun_velocity(rho_face[a], velocity0[a], mom2[a], rho_end[a], u)
+            kernels().stage_velocity(rho_face[axis], velocity0[axis], momentum[axis], rho_end[axis], float(a),
+                                     float(b / a), u)
             velocity.append(u)
         return rho_end, velocity
 
@@ -576,7 +612,7 @@ class FluidSolver:
             kernels().solid_force_axis(self._alpha_s, velocity_end[a], self._velocity[a], float(dt_s), alpha_face[a],
                                        forced_face[a], forced_face[a] if before is None else before[a],
                                        before is not None, u_solid_face[a], rho_face[a], rho_fluid_face[a],
-                                       float(self.gravity_ms2[a]), a, cell_force)
+                                       float(self.gravity_m_s2[a]), a, cell_force)
             force[a] = cell_force[interior]
         return force
 

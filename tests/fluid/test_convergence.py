@@ -10,8 +10,10 @@
 import numpy as np
 import pytest
 
+from fluid.advection import LIMITERS
 from fluid.boundary import NoSlipWall, Periodic
 from fluid.grid import MacGrid
+from fluid.integrators import TIME_INTEGRATORS
 from fluid.solver import FluidSolver, PhaseProperties, SolverSettings
 
 PERIODIC = {f: Periodic() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}
@@ -22,7 +24,7 @@ def taylor_green_error(cells, dt_over_h, limiter, nu=0.01, t_end=1.0):
     h = 2 * np.pi / cells
     grid = MacGrid((0, 0, 0), (h, h, h), (cells, cells, 1))
     solver = FluidSolver(grid, PERIODIC, (0, 0, 0),
-                         PhaseProperties(rho_water_kgm3=1.0, mu_water_Pas=nu),
+                         PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=nu),
                          SolverSettings(cfl=0.5, limiter=limiter))
     solver.set_phi(np.ones(grid.shape))
     x_face, y_cell = grid.face_positions_m(0)[:, None, None], grid.cell_centres_m(1)[None, :, None]
@@ -38,25 +40,27 @@ def taylor_green_error(cells, dt_over_h, limiter, nu=0.01, t_end=1.0):
     return np.sqrt(np.mean((u[:-1] - decay * u0[:-1]) ** 2) + np.mean((v[:, :-1] - decay * v0[:, :-1]) ** 2))
 
 
-@pytest.mark.parametrize("limiter", ["koren", "central"])
+@pytest.mark.parametrize("limiter", list(LIMITERS))
 def test_taylor_green_second_order_in_space_and_time(limiter):
-    """Measured (2 cores, this build): koren 5.65e-3, 9.16e-4, 1.20e-4 (orders 2.6, 2.9: the
-    kappa = 1/3 reconstruction is third order where the limiter is idle); central 1.77e-4,
-    4.45e-5, 1.11e-5 (orders 1.99, 2.00).  Required: order >= 1.9 between each pair, i.e.
-    second order with 5 % allowance for the pre-asymptotic coarse grid."""
+    """Every registered limiter reaches its order (SSP-RK2 in time).  Measured (2 cores, this
+    build): koren 5.65e-3, 9.16e-4, 1.20e-4 (orders 2.6, 2.9: the kappa = 1/3 reconstruction is
+    third order where the limiter is idle); central 1.77e-4, 4.45e-5, 1.11e-5 (orders 1.99,
+    2.00).  Required: order >= the registered order - 0.1 between each pair, i.e. for order 2
+    a 5 % allowance for the pre-asymptotic coarse grid."""
     errors = [taylor_green_error(n, 0.1, limiter) for n in (16, 32, 64)]
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-    assert np.all(orders >= 1.9), (errors, orders)
+    assert np.all(orders >= LIMITERS[limiter].order - 0.1), (errors, orders)
 
 
-def test_taylor_green_second_order_in_time():
-    """Same vortex on 16^2 cells, dt = h, h/2, h/4, h/8 (advection Courant 1 .. 1/8 at the
-    peak speed is beyond the CFL limit, so the steps use fixed dt = c h with c = 0.4 .. 0.05).
-    The error against the dt/8 run isolates the time error; Heun is second order, required
-    >= 1.8 (the finest pair is the least clean because the reference carries its own error)."""
+@pytest.mark.parametrize("integrator", list(TIME_INTEGRATORS))
+def test_taylor_green_order_in_time(integrator):
+    """Same vortex on 16^2 cells, fixed dt = c h with c = 0.4, 0.2, 0.1 and the reference
+    0.025 (the CFL limit is not what is tested).  The error against the reference run isolates
+    the time error; every registered integrator must reach its order less 0.2 (SSP-RK2: >= 1.8;
+    the finest pair is the least clean because the reference carries its own error)."""
     def final_u(c):
         h = 2 * np.pi / 16
-        solver = _taylor_green_16(SolverSettings(cfl=0.5, limiter="central"))
+        solver = _taylor_green_16(SolverSettings(cfl=0.5, limiter="central", time_integrator=integrator))
         steps = int(round(1.0 / (c * h)))
         for _ in range(steps):
             solver.step(1.0 / steps)
@@ -64,7 +68,7 @@ def test_taylor_green_second_order_in_time():
     runs = [final_u(c) for c in (0.4, 0.2, 0.1, 0.025)]
     errors = [np.sqrt(np.mean((r - runs[-1]) ** 2)) for r in runs[:-1]]
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-    assert np.all(orders >= 1.8), (errors, orders)
+    assert np.all(orders >= TIME_INTEGRATORS[integrator].order - 0.2), (errors, orders)
 
 
 def poiseuille_error(cells, t_end_s):
@@ -73,7 +77,7 @@ def poiseuille_error(cells, t_end_s):
     h = height / cells
     grid = MacGrid((0, 0, 0), (h, h, h), (1, cells, 1))
     walls = {**PERIODIC, "y-": NoSlipWall(), "y+": NoSlipWall()}
-    solver = FluidSolver(grid, walls, (g, 0, 0), PhaseProperties(rho_water_kgm3=1.0, mu_water_Pas=nu),
+    solver = FluidSolver(grid, walls, (g, 0, 0), PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=nu),
                          SolverSettings(viscous_safety=1.0))
     solver.set_phi(np.ones(grid.shape))
     while solver.time_s < t_end_s:
@@ -120,7 +124,7 @@ def _taylor_green_16(settings):
     """A 16 x 16 periodic Taylor-Green vortex (unit density, mu = 0.01) at t = 0."""
     h = 2 * np.pi / 16
     grid = MacGrid((0, 0, 0), (h, h, h), (16, 16, 1))
-    solver = FluidSolver(grid, PERIODIC, (0, 0, 0), PhaseProperties(rho_water_kgm3=1.0, mu_water_Pas=0.01), settings)
+    solver = FluidSolver(grid, PERIODIC, (0, 0, 0), PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=0.01), settings)
     solver.set_phi(np.ones(grid.shape))
     xf, yc = grid.face_positions_m(0)[:, None, None], grid.cell_centres_m(1)[None, :, None]
     xc, yf = grid.cell_centres_m(0)[:, None, None], grid.face_positions_m(1)[None, :, None]

@@ -11,6 +11,8 @@ import pytest
 from fluid import _pressure_kernels as pressure_kernels
 from fluid import _step_kernels as step_kernels
 from fluid import advection
+from fluid.constants import GRAVITY_M_S2
+from fluid.contributions import FaceDensities, Gravity
 from fluid.solid_force import cell_force_density, solid_face_force
 from fluid.stencils import avg_bwd, diff_bwd, diff_fwd
 from fluid.viscous import viscous_force
@@ -26,10 +28,10 @@ def _fields(seed):
 
 
 @BUILDS
-@pytest.mark.parametrize("limiter", ["koren", "central"])
+@pytest.mark.parametrize("limiter", list(advection.LIMITERS))
 def test_momentum_stage_matches_numpy_transport_and_viscous(monkeypatch, build, limiter):
-    """rho* and (rho u)* of the fused stage against transport_momentum + viscous_force + gravity
-    - grad p.  The kernel multiplies differences by 1/h where numpy divides by h (<= 1 ulp per
+    """rho* and (rho u)* of the fused stage against transport_momentum + viscous_force + body
+    force - grad p.  The kernel multiplies differences by 1/h where numpy divides by h (<= 1 ulp per
     operation) and sums the ~30 terms of a node in another grouping: 1e-14 of the largest
     term's size is round-off; a wrong stencil entry is O(1) off."""
     monkeypatch.setattr(step_kernels, "kernels", lambda: build)
@@ -38,13 +40,13 @@ def test_momentum_stage_matches_numpy_transport_and_viscous(monkeypatch, build, 
     rho_face = [rng.uniform(1.2, 1000.0, size=SHAPE) for _ in range(3)]
     mu = rng.uniform(1.8e-5, 1e-3, size=SHAPE)
     pressure = rng.normal(size=SHAPE)
-    gravity_force = [rng.normal(size=SHAPE) for _ in range(3)]
+    body_force = [rng.normal(size=SHAPE) for _ in range(3)]
     h, dt = (0.1, 0.2, 0.15), 1e-3
-    rho_new, momentum_new = advection.momentum_stage(velocity, rho_face, pressure, mu, gravity_force, dt, h, limiter)
+    rho_new, momentum_new = advection.momentum_stage(velocity, rho_face, pressure, mu, body_force, dt, h, limiter)
     rho_ref, momentum_ref = advection.transport_momentum(velocity, rho_face, dt, h, limiter)
     visc = viscous_force(velocity, mu, h)
     for a in range(3):
-        momentum_ref[a] += dt * (visc[a] + gravity_force[a] - diff_bwd(pressure, a) / h[a])
+        momentum_ref[a] += dt * (visc[a] + body_force[a] - diff_bwd(pressure, a) / h[a])
         np.testing.assert_allclose(rho_new[a][INNER], rho_ref[a][INNER], rtol=1e-14 * 1000)
         scale = np.max(np.abs(momentum_ref[a][INNER]))
         np.testing.assert_allclose(momentum_new[a][INNER], momentum_ref[a][INNER], rtol=0, atol=1e-14 * scale)
@@ -117,18 +119,23 @@ def test_small_stage_kernels_match_the_numpy_they_replaced(build):
         k.project_axis(velocity[a], rho_face, dp, 1e-3, 0.1, a, out)
         assert np.array_equal(out, velocity[a] - 1e-3 / rho_face * diff_bwd(dp, a) / 0.1)
 
-        # The face densities and gravity (stencils.avg_bwd) and the Heun average that ends a step.
-        face, fluid_face, gravity = (np.empty(SHAPE) for _ in range(3))
-        k.face_means(rho, rho_fluid, -9.81, a, face, fluid_face, gravity)
+        # The face densities (stencils.avg_bwd), the gravity contribution on them, and the
+        # Shu-Osher stage means, which for SSP-RK2's a = b = 1/2 are the Heun mean of the step.
+        face, fluid_face = np.empty(SHAPE), np.empty(SHAPE)
+        k.face_means(rho, rho_fluid, a, face, fluid_face)
         assert np.array_equal(face, avg_bwd(rho, a))
         assert np.array_equal(fluid_face, avg_bwd(rho_fluid, a))
-        assert np.array_equal(gravity, avg_bwd(rho_fluid, a) * -9.81)
+        faces = FaceDensities((face,) * 3, (fluid_face,) * 3, (face,) * 3)
+        force = Gravity((0.0, 0.0, -GRAVITY_M_S2)).face_force_density(faces)
+        assert np.array_equal(force[2], avg_bwd(rho_fluid, a) * -GRAVITY_M_S2)
         rho_stage, momentum_stage = rng.uniform(1.0, 1000.0, size=SHAPE), rng.normal(size=SHAPE)
         rho_end = np.empty(SHAPE)
-        k.heun_mean(rho_face, rho_stage, rho_end)
+        k.stage_mean(rho_face, rho_stage, 0.5, 1.0, rho_end)
         assert np.array_equal(rho_end, 0.5 * (rho_face + rho_stage))
-        k.heun_velocity(rho_face, velocity[a], momentum_stage, rho_end, out)
+        k.stage_velocity(rho_face, velocity[a], momentum_stage, rho_end, 0.5, 1.0, out)
         assert np.array_equal(out, 0.5 * (rho_face * velocity[a] + momentum_stage) / rho_end)
+        k.stage_mean(rho_face, rho_stage, 0.75, 1.0 / 3.0, rho_end)
+        assert np.array_equal(rho_end, 0.75 * (rho_face + 1.0 / 3.0 * rho_stage))
 
     h = (0.1, 0.2, 0.15)
     out = np.empty(SHAPE)
