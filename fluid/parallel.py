@@ -4,7 +4,7 @@ Why slabs along x: the channels this code is for are long in x (45 m against a c
 a few metres), so a cut along x alone gives every rank a compact block with only two neighbours
 and one halo message each way, and the rows along y and z (the multigrid's and the kernels'
 inner loops) stay whole.  The price is a rank count limited to nx / 3 (a slab needs at least
-GHOST_LAYERS + 1 cells); docs/cost_model.md works out where that bites.
+GHOST_LAYERS + 1 cells); docs/parallel.md ("Cost model") works out where that bites.
 
 A serial run is a one-rank run of the same code: `SingleRank` stands in for an MPI
 communicator with one rank, so a serial run never loads MPI (and never opens a socket).
@@ -37,10 +37,49 @@ def import_mpi():
     return MPI
 
 
+# How MPI launchers tell a process that it is one of several: the variable that holds the rank
+# count, per launcher.  A process none of these (nor _LAUNCHER_HINTS) marks is a serial run.
+_LAUNCHER_SIZES = {
+    "OMPI_COMM_WORLD_SIZE": "Open MPI's mpirun",
+    "PMI_SIZE": "a PMI launcher (MPICH or Intel MPI mpiexec, srun --mpi=pmi2)",
+    "MV2_COMM_WORLD_SIZE": "MVAPICH2's mpirun",
+}
+# Prefixes of variables that launchers set without a rank count this code can read (PMIx, Cray's
+# PALS and ALPS, MPICH's Hydra): under them only MPI itself can say how many ranks there are.
+_LAUNCHER_HINTS = ("PMIX_RANK", "PMI_RANK", "OMPI_COMM_WORLD_RANK", "HYDRA_", "PALS_RANKID", "ALPS_APP_PE",
+                   "MPI_LOCALNRANKS")
+
+
+class LauncherError(RuntimeError):
+    """The process was started by a launcher whose ranks MPI does not see as one world: running on
+    would make independent serial copies that overwrite each other's output."""
+
+
 def launched_ranks():
-    """(rank, size) of this process when started by OpenMPI's mpirun, else (0, 1); read from the
-    environment so that a serial run never loads MPI."""
-    return int(os.environ.get("OMPI_COMM_WORLD_RANK", 0)), int(os.environ.get("OMPI_COMM_WORLD_SIZE", 1))
+    """(rank, size) of this process: (0, 1) without a launcher, and then MPI is never loaded (a
+    serial run opens no socket); under a launcher, MPI's own COMM_WORLD (mpi4py).
+
+    Raises LauncherError when a launcher announced N > 1 ranks and MPI sees another count (the
+    launcher belongs to another MPI library than mpi4py's), or when an unidentified launcher
+    started the process and MPI sees a single rank."""
+    sizes = {name: os.environ[name] for name in _LAUNCHER_SIZES if name in os.environ}
+    hints = sorted(name for name in os.environ if name.startswith(_LAUNCHER_HINTS))
+    if not sizes and not hints:
+        return 0, 1
+    mpi = import_mpi()
+    rank, size = mpi.COMM_WORLD.Get_rank(), mpi.COMM_WORLD.Get_size()
+    library = mpi.Get_library_version().splitlines()[0].strip()
+    for name, announced in sizes.items():
+        if announced.strip() != str(size):
+            raise LauncherError(f"{_LAUNCHER_SIZES[name]} started this process as one of {name}={announced} ranks, "
+                                f"but MPI ({library}) sees {size}: start the case with the mpirun of the MPI "
+                                f"that mpi4py was built with")
+    if not sizes and size == 1:
+        raise LauncherError(f"an MPI launcher this code cannot identify started this process ({', '.join(hints)} "
+                            f"set), and MPI ({library}) sees one rank: the processes would run as serial "
+                            f"copies; start the case with the mpirun of the MPI that mpi4py was built with, or "
+                            f"without a launcher for a serial run")
+    return rank, size
 
 
 class SingleRank:
@@ -65,7 +104,7 @@ class SingleRank:
 
 
 def world():
-    """COMM_WORLD under mpirun, else a SingleRank."""
+    """COMM_WORLD under a launcher (launched_ranks), else a SingleRank."""
     _, size = launched_ranks()
     return import_mpi().COMM_WORLD if size > 1 else SingleRank()
 
