@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coupling import exchange
-from coupling.case import parse_case_args, require, write_params
+from coupling.case import parse_case_args, require, require_positive, write_params
 from coupling.loop import FORCING_RETRACTION_CELLS
 from coupling.timeseries import TimeSeriesFile
 from fluid.boundary import DischargeInflow, FreeOutflow, FreeSlipWall
@@ -60,8 +60,7 @@ class Flow:
     density_kgm3: float = 1000.0
 
     def __post_init__(self):
-        for key in ("reynolds", "velocity_ms", "density_kgm3"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "reynolds", "velocity_ms", "density_kgm3")
 
 
 @dataclass(frozen=True)
@@ -113,7 +112,7 @@ def build(params, comm=None):
                   "x+": FreeOutflow(), "y-": FreeSlipWall(), "y+": FreeSlipWall(),
                   "z-": FreeSlipWall(), "z+": FreeSlipWall()}
     mu = flow.density_kgm3 * flow.velocity_ms * d / flow.reynolds
-    properties = PhaseProperties(rho_water_kgm3=flow.density_kgm3, mu_water_Pas=mu)
+    properties = PhaseProperties(rho_water_kg_m3=flow.density_kgm3, mu_water_Pa_s=mu)
     fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), properties, decomposition=SlabDecomposition(grid, comm))
     block = fluid.grid
     fluid.set_phi(np.ones(block.shape))

@@ -53,17 +53,16 @@ from yade.wrapper import (Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMa
                           Ip2_FrictMat_FrictMat_FrictPhys, Law2_ScGeom_FrictPhys_CundallStrack,
                           NewtonIntegrator)
 
-from coupling.case import parse_case_args, require, write_params
+from coupling.case import parse_case_args, require, require_positive, write_params
 from coupling.loop import CoupledLoop, DemOnFirstRank
 from coupling.progress import ProgressLog
 from coupling.timeseries import TimeSeriesFile
 from fluid.boundary import NoSlipWall
+from fluid.constants import GRAVITY_M_S2
 from fluid.grid import MacGrid
 from fluid.parallel import SlabDecomposition, world
 from fluid.solver import FluidSolver, PhaseProperties
 from yade_scripts.dem_driver import YadeDem
-
-GRAVITY_MS2 = 9.81
 
 
 # ----------------------------------------------------------------------------------------------
@@ -76,8 +75,7 @@ class Sphere:
     young_pa: float = 1.0e7              # contact with the DEM walls only (the run stops before)
 
     def __post_init__(self):
-        for key in ("diameter_m", "density_kgm3", "young_pa"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "diameter_m", "density_kgm3", "young_pa")
 
 
 @dataclass(frozen=True)
@@ -86,8 +84,7 @@ class Liquid:
     viscosity_pas: float = 0.058         # E4
 
     def __post_init__(self):
-        for key in ("density_kgm3", "viscosity_pas"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "density_kgm3", "viscosity_pas")
 
 
 @dataclass(frozen=True)
@@ -123,8 +120,7 @@ class Run:
     dem_dt_safety: float = 0.5           # DEM step = this x utils.PWaveTimeStep()
 
     def __post_init__(self):
-        for key in ("end_time_s", "dt_max_s", "stop_gap_cells"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "end_time_s", "dt_max_s", "stop_gap_cells")
         require(0 < self.dem_dt_safety <= 1, "dem_dt_safety", "must lie in (0, 1]", self.dem_dt_safety)
 
 
@@ -167,10 +163,10 @@ def build_fluid(params, comm=None):
     spacing = tuple(size / n for size, n in zip(params.box.size_m, shape))
     grid = MacGrid((0.0, 0.0, 0.0), spacing, shape)
     walls = {face: NoSlipWall() for face in ("x-", "x+", "y-", "y+", "z-", "z+")}
-    properties = PhaseProperties(rho_water_kgm3=params.liquid.density_kgm3,
-                                 mu_water_Pas=params.liquid.viscosity_pas,
-                                 rho_solid_kgm3=params.sphere.density_kgm3)
-    fluid = FluidSolver(grid, walls, (0.0, 0.0, -GRAVITY_MS2), properties,
+    properties = PhaseProperties(rho_water_kg_m3=params.liquid.density_kgm3,
+                                 mu_water_Pa_s=params.liquid.viscosity_pas,
+                                 rho_solid_kg_m3=params.sphere.density_kgm3)
+    fluid = FluidSolver(grid, walls, (0.0, 0.0, -GRAVITY_M_S2), properties,
                         decomposition=SlabDecomposition(grid, comm))
     fluid.set_phi(np.ones(fluid.grid.shape))
     return fluid
@@ -192,7 +188,7 @@ def build_dem(params):
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Wall_Aabb()]),
         InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
                         [Ip2_FrictMat_FrictMat_FrictPhys()], [Law2_ScGeom_FrictPhys_CundallStrack()]),
-        NewtonIntegrator(gravity=(0.0, 0.0, -GRAVITY_MS2), damping=0.0),
+        NewtonIntegrator(gravity=(0.0, 0.0, -GRAVITY_M_S2), damping=0.0),
     ]
     dt_max_s = params.run.dem_dt_safety * utils.PWaveTimeStep()
     return YadeDem([sphere_id], dt_max_s)

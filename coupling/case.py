@@ -4,9 +4,11 @@ A case file declares its defaults as nested frozen dataclasses, e.g.
 
     @dataclass(frozen=True)
     class Gravel:
-        feed_rate_m3s: float = 0.0083
+        feed_rate_m3_s: float = 0.0083
+        restitution: float = 0.5
         def __post_init__(self):
-            require(self.feed_rate_m3s > 0, "feed_rate_m3s", "must be > 0", self.feed_rate_m3s)
+            require_positive(self, "feed_rate_m3_s")
+            require(0 < self.restitution <= 1, "restitution", "must lie in (0, 1]", self.restitution)
 
 and reads the command line with
 
@@ -36,6 +38,18 @@ def require(condition, key, what, value):
     """Parameter check for a dataclass's __post_init__: raise a ValueError naming the key."""
     if not condition:
         raise ValueError(f"{key} {what} (got {value!r})")
+
+
+def require_each(params, keys, condition, what):
+    """`require(condition(value), key, what, value)` for each field `key` of `params`, in order."""
+    for key in keys:
+        value = getattr(params, key)
+        require(condition(value), key, what, value)
+
+
+def require_positive(params, *keys):
+    """Each named field of `params` must be > 0 (the common check of a __post_init__)."""
+    require_each(params, keys, lambda value: value > 0, "must be > 0")
 
 
 def _parse_scalar(text, kind, key):
@@ -137,15 +151,11 @@ def _lookup(params, dotted):
     return params
 
 
-def params_as_dict(params):
-    return dataclasses.asdict(params)
-
-
 def write_params(out_dir, params, case_name):
     """Record the resolved parameters beside the results (params.json)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    record = {"case": case_name, "argv": sys.argv, "parameters": params_as_dict(params)}
+    record = {"case": case_name, "argv": sys.argv, "parameters": dataclasses.asdict(params)}
     tmp = out_dir / "params.json.tmp"
     tmp.write_text(json.dumps(record, indent=2) + "\n")
     tmp.replace(out_dir / "params.json")

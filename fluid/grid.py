@@ -83,9 +83,3 @@ class MacGrid:
     def face_positions_m(self, axis):
         n = self.shape[axis]
         return self.origin_m[axis] + np.arange(n + 1) * self.spacing_m[axis]
-
-    def padded_positions_m(self, axis, location):
-        """Coordinate along `axis` of every padded index for a field at `location`."""
-        m = np.arange(self.padded_shape[axis]) - GHOST_LAYERS
-        offset = 0.0 if location == axis else 0.5
-        return self.origin_m[axis] + (m + offset) * self.spacing_m[axis]
