@@ -35,6 +35,7 @@ import yade_scripts  # noqa: F401,E402  (OMP_NUM_THREADS before yade)
 from yade import O, utils  # noqa: E402
 from yade_scripts import abrasion, materials  # noqa: E402
 from yade_scripts.invert_builder import InvertSection, build_invert  # noqa: E402
+from fluid.constants import GRAVITY_M_S2
 
 N_STEPS = 100        # steps per timed block (rounded to whole scan periods)
 N_REPEATS = 7        # alternating baseline / engine blocks
@@ -48,7 +49,7 @@ def build():
         young_pa=1e8, poisson=0.3, friction_angle_rad=math.radians(35), density_kg_m3=2400.0))
     stone = materials.add_gravel_material(materials.ContactMaterial(
         young_pa=1e8, poisson=0.3, friction_angle_rad=math.radians(30), density_kg_m3=2650.0, restitution=0.5))
-    materials.assemble_engines((0.0, 0.0, -9.81))
+    materials.assemble_engines((0.0, 0.0, -GRAVITY_M_S2))
     section = InvertSection(bottom_width_m=40 * 2 * r_c, depth_m=5 * 2 * r_c, reach_length_m=100 * 2 * r_c)
     invert = build_invert(section, r_c, concrete, 2.7e6, math.radians(35))
     top = invert.centres_m[np.isclose(invert.centres_m[:, 2], -r_c)]

@@ -56,9 +56,9 @@ class FrozenDem:
         self.state = SimpleNamespace(centre_m=centre, orientation_wxyz=quat, velocity_ms=velocity,
                                      angular_velocity_rads=omega)
         self.member_body, self.member_offset_m, self.member_radius_m = member_body, offset, radius
-        self.body_density_kgm3 = np.full(len(centre), 2650.0)
+        self.body_density_kg_m3 = np.full(len(centre), 2650.0)
         self.dt_max_s = 1e-4
-        self.gravity_ms2 = np.array([0.49, 0.0, -9.80])
+        self.gravity_m_s2 = np.array([0.49, 0.0, -9.80])
 
     def read(self):
         return self.state
@@ -75,7 +75,7 @@ def fluid_side():
     omega = rng.normal(0, 10.0 * SPEED_MS, (N_CLUMP, 3))
     dem = FrozenDem((centre, quat, velocity, omega, member_body, offset, radius))
     grid = MacGrid((0.0, 0.0, 0.0), (SPACING_M,) * 3, SHAPE)
-    fluid = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, dem.gravity_ms2)
+    fluid = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, dem.gravity_m_s2)
     fluid.set_phi(np.ones(SHAPE))
     loop = CoupledLoop(fluid, dem)
 

@@ -43,13 +43,14 @@ def dam_break_solver(cells):
     sys.path.insert(0, str(ROOT))
     import numpy as np
     from fluid.boundary import FreeSlipWall
+    from fluid.constants import GRAVITY_M_S2
     from fluid.grid import MacGrid
     from fluid.solver import FluidSolver
 
     h = 1.0 / cells
     grid = MacGrid((0, 0, 0), (h, h, h), (cells, cells, cells))
     solver = FluidSolver(grid, {f: FreeSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")},
-                         (0.0, 0.0, -9.81))
+                         (0.0, 0.0, -GRAVITY_M_S2))
     x = grid.cell_centres_m(0)[:, None, None]
     y = grid.cell_centres_m(1)[None, :, None]
     z = grid.cell_centres_m(2)[None, None, :]

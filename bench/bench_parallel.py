@@ -38,6 +38,7 @@ def measure(scale, n_bodies, steps):
                               NewtonIntegrator)
 
     from coupling.loop import CoupledLoop, DemOnFirstRank
+    from fluid.constants import GRAVITY_M_S2
     from fluid.boundary import FreeSlipWall, NoSlipWall, Periodic
     from fluid.grid import MacGrid
     from fluid.parallel import SlabDecomposition, world
@@ -49,7 +50,7 @@ def measure(scale, n_bodies, steps):
     shape = (192, 80, 80)
     size = [n * h for n in shape]
     slope = 1.0 / 20.0
-    gravity = (9.81 * slope / np.sqrt(1 + slope ** 2), 0.0, -9.81 / np.sqrt(1 + slope ** 2))
+    gravity = (GRAVITY_M_S2 * slope / np.sqrt(1 + slope ** 2), 0.0, -GRAVITY_M_S2 / np.sqrt(1 + slope ** 2))
     grid = MacGrid((0.0, 0.0, 0.0), (h, h, h), shape)
     walls = {"x-": Periodic(), "x+": Periodic(), "y-": FreeSlipWall(), "y+": FreeSlipWall(),
              "z-": NoSlipWall(), "z+": FreeSlipWall()}

@@ -10,6 +10,7 @@ import numpy as np
 
 from yade_scripts import gravel, invert_builder, materials
 from yade import O
+from fluid.constants import GRAVITY_M_S2
 
 CONCRETE = materials.ContactMaterial(young_pa=3e10, poisson=0.2, friction_angle_rad=math.radians(35),
                                      density_kg_m3=2400.0)
@@ -50,7 +51,7 @@ def lower_onto_bed(created, concrete_centres_m, concrete_radius_m, gap_m):
 
 def main():
     slope = math.atan(1 / 20)
-    labels = materials.assemble_engines(9.81 * np.array([math.sin(slope), 0.0, -math.cos(slope)]))
+    labels = materials.assemble_engines(GRAVITY_M_S2 * np.array([math.sin(slope), 0.0, -math.cos(slope)]))
     cm = materials.add_concrete_material(CONCRETE)
     gm = materials.add_gravel_material(GRAVEL)
     section = invert_builder.InvertSection(bottom_width_m=0.6, depth_m=0.06, reach_length_m=1.0)

@@ -57,8 +57,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fluid.constants import GRAVITY_M_S2
 
-GRAVITY_M_S2 = 9.81
 DEBIAN_WM_PROJECT_DIR = "/usr/share/openfoam"
 INSTALL_HINT = (
     "OpenFOAM's interFoam was not found on PATH. On Debian 12 install it with\n"

@@ -28,6 +28,7 @@ import h5py
 import numpy as np
 
 from coupling.case import apply_overrides
+from fluid.constants import GRAVITY_M_S2
 
 ROOT = Path(__file__).resolve().parents[1]
 # ten Cate et al. (2002), Phys. Fluids 14, 4012, their Table (liquid density, viscosity, u_inf)
@@ -35,7 +36,7 @@ TEN_CATE = {"E1": (970.0, 0.373, 0.038), "E2": (965.0, 0.212, 0.060),
             "E3": (962.0, 0.113, 0.091), "E4": (960.0, 0.058, 0.128)}
 SPHERE_DIAMETER_M = 0.015
 SPHERE_DENSITY_KGM3 = 1120.0
-G = 9.81
+G = GRAVITY_M_S2
 
 
 def schiller_naumann_terminal_velocity(diameter_m, rho_s, rho_f, mu):

@@ -29,12 +29,11 @@ from coupling.case import parse_case_args, require, write_params  # noqa: E402
 from coupling.progress import ProgressLog  # noqa: E402
 from coupling.timeseries import TimeSeriesFile  # noqa: E402
 from fluid.boundary import FreeSlipWall, NoSlipWall, Periodic  # noqa: E402
+from fluid.constants import GRAVITY_M_S2  # noqa: E402
 from fluid.grid import MacGrid  # noqa: E402
 from fluid.output import FieldWriter, load_state, save_state  # noqa: E402
 from fluid.parallel import SlabDecomposition, world  # noqa: E402
 from fluid.solver import FluidSolver  # noqa: E402
-
-GRAVITY_MS2 = 9.81
 
 
 @dataclass(frozen=True)
@@ -110,7 +109,7 @@ def build(params, comm):
     walls["z-"] = NoSlipWall()                     # the tank floor
     if params.tank.cells_y == 1:
         walls["y-"] = walls["y+"] = Periodic()
-    solver = FluidSolver(grid, walls, (0.0, 0.0, -GRAVITY_MS2), decomposition=SlabDecomposition(grid, comm))
+    solver = FluidSolver(grid, walls, (0.0, 0.0, -GRAVITY_M_S2), decomposition=SlabDecomposition(grid, comm))
     x = solver.grid.cell_centres_m(0)[:, None, None]
     z = solver.grid.cell_centres_m(2)[None, None, :]
     column = (x < a) & (z < params.column.height_over_width * a)
@@ -134,7 +133,7 @@ def run(params, out_dir, comm=None, quiet=False):
     solver = build(params, comm)
     if params.run.start_state:
         load_state(params.run.start_state, solver)
-    scale = np.sqrt(2.0 * GRAVITY_MS2 / a)         # T = t * scale
+    scale = np.sqrt(2.0 * GRAVITY_M_S2 / a)         # T = t * scale
     end_time_s = params.run.end_T / scale
     fields = FieldWriter(out_dir / "fields.h5", solver.global_grid, rank=comm.rank)
     progress = ProgressLog(end_time_s) if writes and not quiet else None

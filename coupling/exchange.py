@@ -39,9 +39,8 @@ give zero torque about the body's centroid, as it must):
     F_b = sum_c f_c V_cell V_bc / V_c,     T_b = sum_c (C_bc - x_b) x f_c V_cell V_bc / V_c,
 with V_c = total solid volume in cell c over all bodies (dynamic and static).
 
-Cost (bench/bench_exchange.py, 1,000 clumps of 4-8 members on 10^6 cells, h = 0.01 m,
-with a 20,000-sphere static bed): about 0.09 s CPU per exchange, both directions, at one
-thread; the share kernel is parallel over bodies (numba prange), the scatters are serial.
+The share kernel is parallel over bodies (numba prange), the scatters are serial (the cost of
+an exchange: bench/bench_exchange.py, figures in bench/README.md).
 
 Parts of a body outside the grid block are dropped (the block is clipped), so the same
 kernels serve one slab of an x-decomposed grid; the owner of the decomposition sums the
@@ -471,8 +470,8 @@ class StaticSolid:
         np.maximum(flat, 0.0, out=flat)
 
 
-def solid_fraction_and_velocity(grid, body_centre_m, body_quat_wxyz, body_velocity_ms,
-                                body_omega_rads, member_body, member_offset_m, member_radius_m,
+def solid_fraction_and_velocity(grid, body_centre_m, body_quat_wxyz, body_velocity_m_s,
+                                body_omega_rad_s, member_body, member_offset_m, member_radius_m,
                                 n_sub=None, samples_per_radius=8.0, static=None):
     """Particles to grid.
 
@@ -488,8 +487,8 @@ def solid_fraction_and_velocity(grid, body_centre_m, body_quat_wxyz, body_veloci
     centre = _check_array("body_centre_m", body_centre_m, (None, 3))
     n_body = centre.shape[0]
     quat = _check_array("body_quat_wxyz", body_quat_wxyz, (n_body, 4))
-    vel = _check_array("body_velocity_ms", body_velocity_ms, (n_body, 3))
-    omega = _check_array("body_omega_rads", body_omega_rads, (n_body, 3))
+    vel = _check_array("body_velocity_m_s", body_velocity_m_s, (n_body, 3))
+    omega = _check_array("body_omega_rad_s", body_omega_rad_s, (n_body, 3))
     member_body = np.asarray(member_body)
     offset = _check_array("member_offset_m", member_offset_m, (member_body.shape[0], 3))
     _member_csr(member_body, n_body)
@@ -510,11 +509,11 @@ def solid_fraction_and_velocity(grid, body_centre_m, body_quat_wxyz, body_veloci
     return alpha_s.reshape(grid.shape), u_solid.reshape((3,) + grid.shape), shares
 
 
-def body_forces_and_torques(solid_force_density_Nm3, shares, cell_volume_m3, body_centre_m,
+def body_forces_and_torques(solid_force_density_N_m3, shares, cell_volume_m3, body_centre_m,
                             other_solid_volume_m3=None):
     """Grid to particles.
 
-    solid_force_density_Nm3 (3, nx, ny, nz): fluid force per unit cell volume on the solid
+    solid_force_density_N_m3 (3, nx, ny, nz): fluid force per unit cell volume on the solid
     in each cell.  shares: CellShares of the bodies; body_centre_m (B, 3): the point the
     torque is taken about.  other_solid_volume_m3 (nx, ny, nz): solid volume per cell that
     belongs to bodies *not* in `shares` (e.g. StaticSolid.volume_field_m3 when mapping to
@@ -522,12 +521,12 @@ def body_forces_and_torques(solid_force_density_Nm3, shares, cell_volume_m3, bod
 
     Returns F (B, 3) in N and T (B, 3) in N m.
     """
-    force = np.asarray(solid_force_density_Nm3, dtype=float)
+    force = np.asarray(solid_force_density_N_m3, dtype=float)
     if force.ndim != 4 or force.shape[0] != 3:
-        raise ValueError(f"solid_force_density_Nm3 must have shape (3, nx, ny, nz), got {force.shape}")
+        raise ValueError(f"solid_force_density_N_m3 must have shape (3, nx, ny, nz), got {force.shape}")
     n_cells = int(np.prod(force.shape[1:]))
     if shares.cell_flat.size and shares.cell_flat.max() >= n_cells:
-        raise ValueError("solid_force_density_Nm3 is smaller than the grid the shares were made on")
+        raise ValueError("solid_force_density_N_m3 is smaller than the grid the shares were made on")
     if not cell_volume_m3 > 0:
         raise ValueError(f"cell_volume_m3 must be positive, got {cell_volume_m3!r}")
     centre = _check_array("body_centre_m", body_centre_m, (shares.n_body, 3))

@@ -28,7 +28,7 @@ The DEM reaches this module as any object with (no YADE import here):
     apply_loads(force_n (B,3), torque_nm (B,3))       held until the next call
     advance(duration_s, n_steps)                       n_steps equal DEM steps
     member_body (M,), member_offset_m (M,3), member_radius_m (M,)   body geometry
-    body_density_kgm3 (B,), dt_max_s, gravity_ms2 (3,)
+    body_density_kg_m3 (B,), dt_max_s, gravity_m_s2 (3,)
 yade_scripts/dem_driver.py is the YADE one.
 
 Under mpirun the fluid is cut into slabs (fluid/parallel.py) and the DEM runs in YADE on rank 0
@@ -72,14 +72,14 @@ class CoupledLoop:
     """Owns the order of one coupling step and its counters; the fluid and the DEM own their state.
 
     fluid: a FluidSolver.  dem: see the module doc.  static: an exchange.StaticSolid (e.g. the
-    concrete invert) with density `static_density_kgm3`.  dt_max_s caps the coupling step (a
+    concrete invert) with density `static_density_kg_m3`.  dt_max_s caps the coupling step (a
     case limit, e.g. to resolve a collision or an output interval).  samples_per_radius: x-y
     sampling of the bodies' volume (exchange.sphere_union_shares).  forcing_retraction_cells:
     the members' radii less this many cells are the body the fluid forces (its volume, density
     and buoyancy stay the full body's); every member must be larger.
     """
 
-    def __init__(self, fluid, dem, static=None, static_density_kgm3=None, dt_max_s=math.inf,
+    def __init__(self, fluid, dem, static=None, static_density_kg_m3=None, dt_max_s=math.inf,
                  samples_per_radius=8.0, forcing_retraction_cells=FORCING_RETRACTION_CELLS):
         self.fluid = fluid
         self.dem = dem
@@ -89,19 +89,19 @@ class CoupledLoop:
             raise ValueError(f"dt_max_s must be > 0 (got {dt_max_s!r})")
         if not (dem.dt_max_s > 0 and math.isfinite(dem.dt_max_s)):
             raise ValueError(f"dem.dt_max_s must be finite and > 0 (got {dem.dt_max_s!r})")
-        if not np.allclose(np.asarray(dem.gravity_ms2, dtype=float), fluid.gravity_ms2, rtol=1e-12, atol=1e-12):
-            raise ValueError(f"the DEM's gravity_ms2 {tuple(dem.gravity_ms2)} differs from the fluid's "
-                             f"{tuple(fluid.gravity_ms2)}: both must act in the same frame")
-        density = np.asarray(dem.body_density_kgm3, dtype=float)
+        if not np.allclose(np.asarray(dem.gravity_m_s2, dtype=float), fluid.gravity_m_s2, rtol=1e-12, atol=1e-12):
+            raise ValueError(f"the DEM's gravity_m_s2 {tuple(dem.gravity_m_s2)} differs from the fluid's "
+                             f"{tuple(fluid.gravity_m_s2)}: both must act in the same frame")
+        density = np.asarray(dem.body_density_kg_m3, dtype=float)
         if density.shape != (len(np.asarray(dem.read().centre_m)),) or not np.all(density > 0):
-            raise ValueError("dem.body_density_kgm3 must be > 0, one per body")
+            raise ValueError("dem.body_density_kg_m3 must be > 0, one per body")
         if static is not None:
             if static.grid != self.grid:
                 raise ValueError("static was built on a grid other than the fluid's")
-            if not (static_density_kgm3 is not None and static_density_kgm3 > 0):
-                raise ValueError(f"static_density_kgm3 must be > 0 with a static set (got {static_density_kgm3!r})")
+            if not (static_density_kg_m3 is not None and static_density_kg_m3 > 0):
+                raise ValueError(f"static_density_kg_m3 must be > 0 with a static set (got {static_density_kg_m3!r})")
         self.static = static
-        self.static_density_kgm3 = static_density_kgm3
+        self.static_density_kg_m3 = static_density_kg_m3
         self.dt_max_s = float(dt_max_s)
         self.samples_per_radius = float(samples_per_radius)
         retraction_m = forcing_retraction_cells * min(grid.spacing_m) if forcing_retraction_cells >= 0 else -1.0
@@ -159,14 +159,14 @@ class CoupledLoop:
         """Volume-weighted solid density per cell: sum_b V_bc rho_b / sum_b V_bc (static set
         included); cells without solid get the fluid's default (it is multiplied by alpha_s = 0)."""
         n_cells = self.grid.n_cells
-        density = np.asarray(self.dem.body_density_kgm3, dtype=float)
+        density = np.asarray(self.dem.body_density_kg_m3, dtype=float)
         mass = np.bincount(shares.cell_flat, weights=shares.volume_m3 * density[shares.body], minlength=n_cells)
         volume = np.bincount(shares.cell_flat, weights=shares.volume_m3, minlength=n_cells)
         if self.static is not None:
             static_volume = self.static.volume_field_m3.reshape(-1)
-            mass += static_volume * self.static_density_kgm3
+            mass += static_volume * self.static_density_kg_m3
             volume += static_volume
-        default = self.fluid.properties.rho_solid_kgm3
+        default = self.fluid.properties.rho_solid_kg_m3
         rho = np.full(n_cells, default)
         solid = volume > 0
         rho[solid] = mass[solid] / volume[solid]
@@ -197,8 +197,8 @@ class DemOnFirstRank:
     rank 0's cores to YADE); apply_loads and advance act on rank 0 only; the geometry and the
     constants are broadcast once."""
 
-    _CONSTANT = ("member_body", "member_offset_m", "member_radius_m", "body_density_kgm3", "dt_max_s",
-                 "gravity_ms2")
+    _CONSTANT = ("member_body", "member_offset_m", "member_radius_m", "body_density_kg_m3", "dt_max_s",
+                 "gravity_m_s2")
 
     def __init__(self, dem, comm=None):
         self.comm = SingleRank() if comm is None else comm

@@ -4,7 +4,7 @@ Knows nothing of YADE: the solid reaches it as a volume fraction and a velocity 
 
     grid = MacGrid(origin_m, spacing_m, shape)
     solver = FluidSolver(grid, {face: NoSlipWall() | FreeSlipWall() | Periodic()
-                                      | DischargeInflow(...) | FreeOutflow()}, gravity_ms2,
+                                      | DischargeInflow(...) | FreeOutflow()}, gravity_m_s2,
                          decomposition=SlabDecomposition(grid, world()))   # None: one rank
     solver.set_phi(phi)                 # arrays of this rank's slab, solver.grid
     report = solver.step(dt_s=None, alpha_s=..., u_solid=..., rho_solid=...)

@@ -25,8 +25,8 @@ FACE_NAMES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
 @dataclass(frozen=True)
 class NoSlipWall:
-    """Wall moving tangentially with `velocity_ms` (a moving lid); the normal part must be 0."""
-    velocity_ms: tuple = (0.0, 0.0, 0.0)
+    """Wall moving tangentially with `velocity_m_s` (a moving lid); the normal part must be 0."""
+    velocity_m_s: tuple = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -41,18 +41,18 @@ class Periodic:
 
 @dataclass(frozen=True)
 class DischargeInflow:
-    """Water entering at `discharge_m3s` over `depth_m` measured from the grid's lower boundary
+    """Water entering at `discharge_m3_s` over `depth_m` measured from the grid's lower boundary
     along `vertical_axis`; air above enters with zero velocity.  `profile(s)` gives the relative
     velocity at relative height s in (0, 1] (uniform when None); it is scaled so that the water
     flux through the face is exactly the discharge."""
-    discharge_m3s: float
+    discharge_m3_s: float
     depth_m: float
     vertical_axis: int = 2
     profile: object = None
 
     def __post_init__(self):
-        if not (np.isfinite(self.discharge_m3s) and self.discharge_m3s > 0):
-            raise ValueError(f"discharge_m3s must be > 0 (got {self.discharge_m3s!r})")
+        if not (np.isfinite(self.discharge_m3_s) and self.discharge_m3_s > 0):
+            raise ValueError(f"discharge_m3_s must be > 0 (got {self.discharge_m3_s!r})")
         if not (np.isfinite(self.depth_m) and self.depth_m > 0):
             raise ValueError(f"depth_m must be > 0 (got {self.depth_m!r})")
         if self.vertical_axis not in (0, 1, 2):
@@ -114,9 +114,9 @@ class GhostFiller:
         for face, bc in boundaries.items():
             axis = FACE_NAMES.index(face) // 2
             if isinstance(bc, NoSlipWall):
-                if len(bc.velocity_ms) != 3 or bc.velocity_ms[axis] != 0.0:
-                    raise ValueError(f"boundaries[{face!r}].velocity_ms must be 3 numbers with "
-                                     f"a zero normal component (got {bc.velocity_ms!r})")
+                if len(bc.velocity_m_s) != 3 or bc.velocity_m_s[axis] != 0.0:
+                    raise ValueError(f"boundaries[{face!r}].velocity_m_s must be 3 numbers with "
+                                     f"a zero normal component (got {bc.velocity_m_s!r})")
             if isinstance(bc, DischargeInflow) and bc.vertical_axis == axis:
                 raise ValueError(f"boundaries[{face!r}].vertical_axis must differ from the "
                                  f"face's own axis {axis}")
@@ -181,7 +181,7 @@ class GhostFiller:
             raise ValueError(f"boundaries[{face!r}]: depth_m {bc.depth_m} and profile leave no "
                              f"wetted inflow cell")
         sign = 1.0 if face.endswith("-") else -1.0
-        velocity = sign * bc.discharge_m3s / water_flux_per_unit * shape_u
+        velocity = sign * bc.discharge_m3_s / water_flux_per_unit * shape_u
         g = GHOST_LAYERS
         pad = ((g, g + 1), (g, g + 1))
         velocity, phi = np.pad(velocity, pad, mode="edge"), np.pad(phi, pad, mode="edge")
@@ -277,7 +277,7 @@ class GhostFiller:
                 if isinstance(bc, Periodic):
                     q[_index(nd, axis, ghost)] = q[_index(nd, axis, periodic_source)]
                 elif isinstance(bc, NoSlipWall):
-                    wall = bc.velocity_ms[component]
+                    wall = bc.velocity_m_s[component]
                     q[_index(nd, axis, ghost)] = 2.0 * wall - q[_index(nd, axis, mirror)]
                 elif isinstance(bc, DischargeInflow):
                     q[_index(nd, axis, ghost)] = -q[_index(nd, axis, mirror)]

@@ -28,11 +28,11 @@ class YadeDem:
             raise ValueError(f"dt_max_s must be finite and > 0 (got {dt_max_s!r})")
         self.bridge = BodyBridge(body_ids)
         self.dt_max_s = float(dt_max_s)
-        self.body_density_kgm3 = np.array([_body_density(b) for b in self.bridge.body_ids])
+        self.body_density_kg_m3 = np.array([_body_density(b) for b in self.bridge.body_ids])
         newton = [e for e in O.engines if isinstance(e, NewtonIntegrator)]
         if len(newton) != 1:
             raise ValueError(f"the scene must have exactly one NewtonIntegrator (found {len(newton)})")
-        self.gravity_ms2 = np.array(newton[0].gravity.__getinitargs__())
+        self.gravity_m_s2 = np.array(newton[0].gravity.__getinitargs__())
 
     @property
     def member_body(self):

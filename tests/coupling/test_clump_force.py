@@ -13,6 +13,7 @@ from coupling import exchange
 from fluid.boundary import DischargeInflow, FreeOutflow, FreeSlipWall, NoSlipWall
 from fluid.grid import MacGrid
 from fluid.solver import FluidSolver, PhaseProperties
+from fluid.constants import GRAVITY_M_S2
 
 SIZE_M = 0.02
 OFFSETS = 0.3 * SIZE_M * np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / math.sqrt(3)
@@ -39,7 +40,7 @@ def test_resting_clump_in_still_water_gets_hydrostatic_buoyancy():
     volume centroid.  Tolerance 1e-7: pressure-solve round-off."""
     h = SIZE_M / 6
     grid = MacGrid((0, 0, 0), (h, h, h), (16, 16, 16))
-    gravity = 9.81 * np.array([math.sin(math.atan(0.05)), 0.0, -math.cos(math.atan(0.05))])
+    gravity = GRAVITY_M_S2 * np.array([math.sin(math.atan(0.05)), 0.0, -math.cos(math.atan(0.05))])
     fluid = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, gravity)
     fluid.set_phi(np.ones(grid.shape))
     centre = np.array([8 * h, 8 * h, 5 * h])
@@ -61,20 +62,20 @@ def test_clump_drag_in_a_stream_against_the_volume_equivalent_sphere():
     shape = (48, 24, 24)
     grid = MacGrid((0, 0, 0), (h, h, h), shape)
     width = shape[1] * h
-    u_ms, rho = 0.01, 1000.0
+    u_m_s, rho = 0.01, 1000.0
     centre = np.array([2 * SIZE_M, 0.5 * width, 0.5 * width])
     xgrid, alpha, u_solid, shares = _clump_fields(grid, centre)
     volume = shares.body_volume_m3()[0]
     d_v = (6 * volume / math.pi) ** (1 / 3)
-    mu = rho * u_ms * d_v / 20.0
-    boundaries = {"x-": DischargeInflow(u_ms * width * width, width), "x+": FreeOutflow(),
+    mu = rho * u_m_s * d_v / 20.0
+    boundaries = {"x-": DischargeInflow(u_m_s * width * width, width), "x+": FreeOutflow(),
                   "y-": FreeSlipWall(), "y+": FreeSlipWall(), "z-": FreeSlipWall(), "z+": FreeSlipWall()}
-    fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), PhaseProperties(rho_water_kgm3=rho, mu_water_Pas=mu))
+    fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), PhaseProperties(rho_water_kg_m3=rho, mu_water_Pa_s=mu))
     fluid.set_phi(np.ones(shape))
-    fluid.set_velocity(np.full(grid.public_shape(0), u_ms), np.zeros(grid.public_shape(1)),
+    fluid.set_velocity(np.full(grid.public_shape(0), u_m_s), np.zeros(grid.public_shape(1)),
                        np.zeros(grid.public_shape(2)))
-    force, _ = _force(fluid, xgrid, alpha, u_solid, shares, centre, rho, end_time_s=3 * d_v / u_ms)
+    force, _ = _force(fluid, xgrid, alpha, u_solid, shares, centre, rho, end_time_s=3 * d_v / u_m_s)
     cd_sn = 24 / 20.0 * (1 + 0.15 * 20.0 ** 0.687)
-    estimate = cd_sn * 0.5 * rho * u_ms ** 2 * math.pi * d_v ** 2 / 4
+    estimate = cd_sn * 0.5 * rho * u_m_s ** 2 * math.pi * d_v ** 2 / 4
     ratio = force[0, 0] / estimate
     assert 0.9 <= ratio <= 1.6, f"drag {force[0, 0]:.4e} N = {ratio:.3f} x the equivalent sphere's {estimate:.4e} N"

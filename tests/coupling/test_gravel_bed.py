@@ -21,6 +21,7 @@ from coupling import exchange
 from fluid.boundary import FreeSlipWall, Periodic
 from fluid.grid import MacGrid
 from fluid.solver import FluidSolver, PhaseProperties
+from fluid.constants import GRAVITY_M_S2
 
 NOMINAL_SIZE_M = 0.02
 SPANWISE_GAP_M = 0.5e-3
@@ -31,7 +32,7 @@ H_M = 2.7e-3                     # D / h = 7.4
 # inside the box (the exchange does not wrap bodies across a periodic side)
 FIRST_COLUMN_Y_M = 8.5 * H_M - NOMINAL_SIZE_M - 0.5 * SPANWISE_GAP_M
 RHO_W = 1000.0
-G = 9.81
+G = GRAVITY_M_S2
 # rows along x, each (shape, shape) across y; long axes along x
 ROWS = (("round", "angular"), ("flat", "elongated"))
 
@@ -61,13 +62,13 @@ def _bed():
     return np.concatenate(centres), np.concatenate(radii), np.concatenate(body), names
 
 
-def _channel(gravity_ms2, viscosity_pas):
+def _channel(gravity_m_s2, viscosity_Pa_s):
     """The water-filled periodic channel at rest and the bed's exchange fields (held at rest)."""
     grid = MacGrid((0.0, 0.0, 0.0), (H_M, H_M, H_M), CELLS)
     boundaries = {"x-": Periodic(), "x+": Periodic(), "y-": Periodic(), "y+": Periodic(),
                   "z-": FreeSlipWall(), "z+": FreeSlipWall()}
-    fluid = FluidSolver(grid, boundaries, gravity_ms2,
-                        PhaseProperties(rho_water_kgm3=RHO_W, mu_water_Pas=viscosity_pas))
+    fluid = FluidSolver(grid, boundaries, gravity_m_s2,
+                        PhaseProperties(rho_water_kg_m3=RHO_W, mu_water_Pa_s=viscosity_Pa_s))
     fluid.set_phi(np.ones(CELLS))
     centre, radius, body, names = _bed()
     xgrid = exchange.ExchangeGrid(grid.origin_m, grid.spacing_m, grid.shape)

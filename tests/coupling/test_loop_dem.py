@@ -16,6 +16,7 @@ from yade import O
 from coupling.case import apply_overrides
 from coupling.exchange import ExchangeGrid
 from coupling.loop import CoupledLoop
+from fluid.constants import GRAVITY_M_S2
 
 CASE = Path(__file__).resolve().parents[2] / "cases" / "settling_sphere.py"
 _spec = importlib.util.spec_from_file_location("settling_sphere_case", CASE)
@@ -23,12 +24,12 @@ settling = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(settling)
 
 RHO_F = 960.0
-G = 9.81
+G = GRAVITY_M_S2
 SMALL_BOX = ["grid.cells_per_diameter=6", "release.height_m=0.03", "box.size_m=0.06,0.06,0.06"]
 
 
-def _build(density_kgm3, dt_max_s=0.002):
-    params = apply_overrides(settling.Params(), SMALL_BOX + [f"sphere.density_kgm3={density_kgm3!r}"])
+def _build(density_kg_m3, dt_max_s=0.002):
+    params = apply_overrides(settling.Params(), SMALL_BOX + [f"sphere.density_kgm3={density_kg_m3!r}"])
     fluid = settling.build_fluid(params)
     dem = settling.build_dem(params)
     return fluid, dem, CoupledLoop(fluid, dem, dt_max_s=dt_max_s)
@@ -74,7 +75,7 @@ def test_neutrally_buoyant_sphere_stays_put():
     assert np.max(np.abs(fluid.velocity[2])) < 1e-9
 
 
-def maxey_riley_speed_ms(rho_s, rho_f, mu, diameter_m, t_end_s, n_steps=4000):
+def maxey_riley_speed_m_s(rho_s, rho_f, mu, diameter_m, t_end_s, n_steps=4000):
     """Vertical speed at t_end_s of a sphere released from rest in unbounded still liquid
     (Maxey & Riley 1983 without the undisturbed-flow terms):
         (rho_s + rho_f / 2) V dw/dt = (rho_s - rho_f) V g - 3 pi mu D w (1 + 0.15 Re^0.687)
@@ -95,23 +96,23 @@ def maxey_riley_speed_ms(rho_s, rho_f, mu, diameter_m, t_end_s, n_steps=4000):
     return w
 
 
-@pytest.mark.parametrize("density_kgm3", [1120.0, 800.0])
-def test_heavier_sinks_lighter_rises_at_the_maxey_riley_rate(density_kgm3):
+@pytest.mark.parametrize("density_kg_m3", [1120.0, 800.0])
+def test_heavier_sinks_lighter_rises_at_the_maxey_riley_rate(density_kg_m3):
     """From rest, 10 coupling steps of 2 ms (t = 0.02 s, 6 cells per diameter): the sphere's
     speed against the Maxey-Riley solution with added mass, Schiller-Naumann drag and the Basset
-    force (maxey_riley_speed_ms: 0.01456 m/s down for 1120, 0.01703 m/s up for 800 kg/m3; without
+    force (maxey_riley_speed_m_s: 0.01456 m/s down for 1120, 0.01703 m/s up for 800 kg/m3; without
     the added mass and history force it would be ~2x).  Measured 0.01400 (-3.8 %) and 0.01797
     (+5.5 %); forcing the retracted sphere r - 0.3 h, 0.02001 up (+17.5 %, less added mass).
     Tolerance 10 %: the box is only 4 D wide (walls raise the added mass and drag by
     a few %), the sphere is 6 cells across, and the explicit coupling gives the first step no
     added mass (the lighter sphere gains most from that)."""
-    fluid, dem, loop = _build(density_kgm3)
+    fluid, dem, loop = _build(density_kg_m3)
     for _ in range(10):
         report = loop.step()
-    w_ms = dem.read().velocity_ms[0, 2]
-    expected = maxey_riley_speed_ms(density_kgm3, RHO_F, 0.058, 0.015, report.time_s)
+    w_m_s = dem.read().velocity_ms[0, 2]
+    expected = maxey_riley_speed_m_s(density_kg_m3, RHO_F, 0.058, 0.015, report.time_s)
     assert report.time_s == pytest.approx(0.02, rel=1e-12)
-    assert -w_ms == pytest.approx(expected, rel=0.10)
+    assert -w_m_s == pytest.approx(expected, rel=0.10)
 
 
 def test_fast_body_in_still_liquid_is_held_to_its_own_cfl():
@@ -145,14 +146,14 @@ def test_bad_input_names_the_parameter():
     fluid, dem, _ = _build(1120.0)
     with pytest.raises(ValueError, match="dt_max_s"):
         CoupledLoop(fluid, dem, dt_max_s=0.0)
-    with pytest.raises(ValueError, match="static_density_kgm3"):
-        CoupledLoop(fluid, dem, static=_FakeStatic(fluid), static_density_kgm3=None)
+    with pytest.raises(ValueError, match="static_density_kg_m3"):
+        CoupledLoop(fluid, dem, static=_FakeStatic(fluid), static_density_kg_m3=None)
     with pytest.raises(ValueError, match="forcing_retraction_cells"):
         CoupledLoop(fluid, dem, forcing_retraction_cells=-0.1)
     with pytest.raises(ValueError, match="forcing_retraction_cells"):
         CoupledLoop(fluid, dem, forcing_retraction_cells=10.0)     # more than the 7.5 mm radius at h = 2.5 mm
-    dem.gravity_ms2 = np.array([0.0, 0.0, -9.8])
-    with pytest.raises(ValueError, match="gravity_ms2"):
+    dem.gravity_m_s2 = np.array([0.0, 0.0, -9.8])
+    with pytest.raises(ValueError, match="gravity_m_s2"):
         CoupledLoop(fluid, dem)
 
 

@@ -31,9 +31,9 @@ def sphere_volume_m3(radius_m):
     return 4.0 / 3.0 * np.pi * radius_m ** 3
 
 
-def single_sphere(grid, centre_m, radius_m, velocity_ms=(0, 0, 0), omega_rads=(0, 0, 0), **kw):
-    return solid_fraction_and_velocity(grid, [centre_m], [[1, 0, 0, 0]], [velocity_ms],
-                                       [omega_rads], np.array([0]), [[0, 0, 0]], [radius_m], **kw)
+def single_sphere(grid, centre_m, radius_m, velocity_m_s=(0, 0, 0), omega_rad_s=(0, 0, 0), **kw):
+    return solid_fraction_and_velocity(grid, [centre_m], [[1, 0, 0, 0]], [velocity_m_s],
+                                       [omega_rad_s], np.array([0]), [[0, 0, 0]], [radius_m], **kw)
 
 
 def centred_positions(rng, n_cells, count):
@@ -457,10 +457,10 @@ def test_share_kernel_is_thread_count_independent():
 
 def test_bad_input_names_the_parameter():
     grid = cube_grid(4)
-    ok = dict(body_centre_m=[[0.02] * 3], body_quat_wxyz=[[1, 0, 0, 0]], body_velocity_ms=[[0, 0, 0]],
-              body_omega_rads=[[0, 0, 0]], member_body=np.array([0]), member_offset_m=[[0, 0, 0]],
+    ok = dict(body_centre_m=[[0.02] * 3], body_quat_wxyz=[[1, 0, 0, 0]], body_velocity_m_s=[[0, 0, 0]],
+              body_omega_rad_s=[[0, 0, 0]], member_body=np.array([0]), member_offset_m=[[0, 0, 0]],
               member_radius_m=[0.01])
-    bad = [("body_quat_wxyz", [[1, 1, 0, 0]]), ("body_velocity_ms", [[0, 0]]),
+    bad = [("body_quat_wxyz", [[1, 1, 0, 0]]), ("body_velocity_m_s", [[0, 0]]),
            ("member_radius_m", [-0.01]), ("member_body", np.array([1])),
            ("member_offset_m", [[0, 0, np.nan]]), ("body_centre_m", [0.02, 0.02, 0.02])]
     for name, value in bad:
@@ -471,7 +471,7 @@ def test_bad_input_names_the_parameter():
     with pytest.raises(ValueError, match="spacing_m"):
         ExchangeGrid((0, 0, 0), (0.01, 0.0, 0.01), (4, 4, 4))
     _, _, shares = solid_fraction_and_velocity(grid, **ok)
-    with pytest.raises(ValueError, match="solid_force_density_Nm3"):
+    with pytest.raises(ValueError, match="solid_force_density_N_m3"):
         body_forces_and_torques(np.zeros((4, 4, 4)), shares, grid.cell_volume_m3, [[0.02] * 3])
     with pytest.raises(ValueError, match="other_solid_volume_m3"):
         body_forces_and_torques(np.zeros((3, 4, 4, 4)), shares, grid.cell_volume_m3, [[0.02] * 3],

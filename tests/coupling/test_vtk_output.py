@@ -19,7 +19,7 @@ g = r.GetOutput(); pd = g.GetPointData()
 print(json.dumps({"n": g.GetNumberOfPoints(), "cells": g.GetNumberOfCells(),
     "points": vtk_to_numpy(g.GetPoints().GetData()).tolist(),
     "radius": vtk_to_numpy(pd.GetArray("radius_m")).tolist(),
-    "vel": vtk_to_numpy(pd.GetArray("velocity_ms")).tolist(),
+    "vel": vtk_to_numpy(pd.GetArray("velocity_m_s")).tolist(),
     "clump": vtk_to_numpy(pd.GetArray("clump_id")).tolist()}))
 """
 
@@ -31,8 +31,8 @@ def test_frames_round_trip_through_vtk(tmp_path):
     velocity = rng.normal(size=(7, 3))
     clump = np.array([0, 0, 1, 1, 1, 2, -1], dtype=np.int32)
     series = VtuSeries(tmp_path, "gravel")
-    series.write(0.0, centres[:3], radius[:3], {"velocity_ms": velocity[:3], "clump_id": clump[:3]})
-    series.write(0.25, centres, radius, {"velocity_ms": velocity, "clump_id": clump})
+    series.write(0.0, centres[:3], radius[:3], {"velocity_m_s": velocity[:3], "clump_id": clump[:3]})
+    series.write(0.25, centres, radius, {"velocity_m_s": velocity, "clump_id": clump})
 
     out = subprocess.run([sys.executable, "-c", READER, str(tmp_path / "gravel_00001.vtu")],
                          capture_output=True, text=True, check=True)

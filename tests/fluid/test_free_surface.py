@@ -14,10 +14,11 @@ import pytest
 from fluid.boundary import FreeSlipWall, NoSlipWall, Periodic
 from fluid.grid import MacGrid
 from fluid.solver import FluidSolver, PhaseProperties
+from fluid.constants import GRAVITY_M_S2
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 WALLS = {f: NoSlipWall() for f in FACES}
-GRAVITY = (0.0, 0.0, -9.81)
+GRAVITY = (0.0, 0.0, -GRAVITY_M_S2)
 
 
 def layer(grid, depth_m):
@@ -36,7 +37,7 @@ def test_still_water_stays_at_rest():
     volume = solver.water_volume_m3()
     while solver.time_s < 1.0:
         report = solver.step()
-    assert report.max_velocity_ms < 1e-6
+    assert report.max_velocity_m_s < 1e-6
     assert abs(solver.water_volume_m3() - volume) / volume < 1e-13
     assert 0.0 <= solver.phi.min() and solver.phi.max() <= 1.0
 
@@ -89,7 +90,7 @@ def test_solid_block_at_rest_gets_exactly_its_buoyancy():
     alpha[3:7, 3:7, 3:7] = 1.0
     alpha[2, 3:7, 3:7] = 0.3
     alpha[3:7, 3:7, 7] = 0.5
-    buoyancy = PhaseProperties().rho_water_kgm3 * alpha.sum() * grid.cell_volume_m3 * 9.81
+    buoyancy = PhaseProperties().rho_water_kg_m3 * alpha.sum() * grid.cell_volume_m3 * GRAVITY_M_S2
     for step in range(20):
         solver.step(alpha_s=alpha, u_solid=np.zeros((3,) + grid.shape), rho_solid=2650.0)
         force = solver.solid_force_density.sum(axis=(1, 2, 3)) * grid.cell_volume_m3
@@ -132,7 +133,7 @@ def dam_break_front(cells_per_a, t_end_nondim):
     z = grid.cell_centres_m(2)[None, None, :]
     solver.set_phi(((x < a) & (z < 2 * a)) + np.zeros(grid.shape))
     volume = solver.water_volume_m3()
-    scale = np.sqrt(2 * 9.81 / a)
+    scale = np.sqrt(2 * GRAVITY_M_S2 / a)
     times, fronts = [], []
     while solver.time_s * scale < t_end_nondim:
         solver.step()
@@ -180,8 +181,8 @@ def test_open_channel_water_balance():
     h = 0.01
     grid = MacGrid((0, 0, 0), (h, h, h), (24, 1, 10))
     theta = np.arctan(1 / 20)
-    gravity = 9.81 * np.array([np.sin(theta), 0.0, -np.cos(theta)])
-    walls = {"x-": DischargeInflow(discharge_m3s=0.3 * 0.03 * h, depth_m=0.03), "x+": FreeOutflow(),
+    gravity = GRAVITY_M_S2 * np.array([np.sin(theta), 0.0, -np.cos(theta)])
+    walls = {"x-": DischargeInflow(discharge_m3_s=0.3 * 0.03 * h, depth_m=0.03), "x+": FreeOutflow(),
              "y-": Periodic(), "y+": Periodic(), "z-": NoSlipWall(), "z+": FreeSlipWall()}
     solver = FluidSolver(grid, walls, gravity)
     phi = np.zeros(grid.shape)

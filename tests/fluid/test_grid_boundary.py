@@ -27,17 +27,17 @@ def test_bad_boundaries_name_the_face():
         GhostFiller(grid, {k: v for k, v in WALLS.items() if k != "z+"})
     with pytest.raises(ValueError, match="'x-'.*'x\\+'"):
         GhostFiller(grid, {**WALLS, "x-": Periodic()})
-    with pytest.raises(ValueError, match="'y\\+'.*velocity_ms"):
-        GhostFiller(grid, {**WALLS, "y+": NoSlipWall(velocity_ms=(1.0, 0.5, 0.0))})
-    with pytest.raises(ValueError, match="discharge_m3s"):
-        DischargeInflow(discharge_m3s=-1.0, depth_m=0.1)
+    with pytest.raises(ValueError, match="'y\\+'.*velocity_m_s"):
+        GhostFiller(grid, {**WALLS, "y+": NoSlipWall(velocity_m_s=(1.0, 0.5, 0.0))})
+    with pytest.raises(ValueError, match="discharge_m3_s"):
+        DischargeInflow(discharge_m3_s=-1.0, depth_m=0.1)
 
 
 def test_inflow_carries_exactly_the_discharge():
     """Water flux through the inflow face, sum(u * phi * area), equals Q to round-off, for a
     depth that ends inside a cell and a non-uniform profile."""
     grid = MacGrid((0, 0, 0), (0.1, 0.05, 0.04), (6, 5, 10))
-    bc = DischargeInflow(discharge_m3s=0.012, depth_m=0.17, profile=lambda s: s ** (1 / 7))
+    bc = DischargeInflow(discharge_m3_s=0.012, depth_m=0.17, profile=lambda s: s ** (1 / 7))
     filler = GhostFiller(grid, {**WALLS, "x-": bc, "x+": FreeOutflow()})
     velocity, phi = filler.inflow_profile("x-")
     assert velocity.shape == phi.shape == (5, 10)
@@ -52,7 +52,7 @@ def test_wall_ghosts_put_the_wall_velocity_on_the_wall():
     """Moving lid: the mean of ghost and first interior tangential velocity is the lid speed;
     free slip mirrors; the normal velocity on a wall face is zero."""
     grid = MacGrid((0, 0, 0), (1, 1, 1), (4, 3, 2))
-    bcs = {**WALLS, "y+": NoSlipWall(velocity_ms=(2.5, 0.0, 0.0)), "y-": FreeSlipWall()}
+    bcs = {**WALLS, "y+": NoSlipWall(velocity_m_s=(2.5, 0.0, 0.0)), "y-": FreeSlipWall()}
     filler = GhostFiller(grid, bcs)
     rng = np.random.default_rng(1)
     velocity = [rng.normal(size=grid.padded_shape) for _ in range(3)]

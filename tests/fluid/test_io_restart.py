@@ -16,6 +16,7 @@ from fluid.boundary import FreeSlipWall, NoSlipWall, Periodic
 from fluid.grid import MacGrid
 from fluid.output import FieldWriter
 from fluid.solver import FluidSolver, FluidStepError, SolverSettings
+from fluid.constants import GRAVITY_M_S2
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
@@ -23,7 +24,7 @@ FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 def small_dam_break(settings=SolverSettings()):
     grid = MacGrid((0, 0, 0), (0.01, 0.01, 0.01), (12, 3, 8))
     walls = {f: FreeSlipWall() for f in FACES}
-    solver = FluidSolver(grid, walls, (0, 0, -9.81), settings=settings)
+    solver = FluidSolver(grid, walls, (0, 0, -GRAVITY_M_S2), settings=settings)
     x = grid.cell_centres_m(0)[:, None, None]
     z = grid.cell_centres_m(2)[None, None, :]
     solver.set_phi(((x < 0.04) & (z < 0.06)) + np.zeros(grid.shape))
@@ -144,7 +145,7 @@ def test_bad_solid_input_names_the_parameter():
         solver.step(alpha_s=alpha)
     with pytest.raises(ValueError, match="u_solid"):
         solver.step(u_solid=np.zeros((3, 2, 2, 2)))
-    with pytest.raises(ValueError, match="gravity_ms2"):
-        FluidSolver(grid, {f: Periodic() for f in FACES}, (0, -9.81))
+    with pytest.raises(ValueError, match="gravity_m_s2"):
+        FluidSolver(grid, {f: Periodic() for f in FACES}, (0, -GRAVITY_M_S2))
     with pytest.raises(ValueError, match="phi"):
         solver.set_phi(np.zeros((2, 2, 2)))

@@ -14,6 +14,7 @@ import pytest
 from fluid import _pressure_kernels as kernels
 from fluid import pressure
 from fluid.pressure import PressureNotConverged, PressureSolveInfo, PressureSolver
+from fluid.constants import GRAVITY_M_S2
 
 RHO_SOLID = 2650.0
 RHO_WATER = 1000.0
@@ -341,7 +342,7 @@ def test_hydrostatic_pressure_of_water_under_air_is_exact():
     shape = (12, 10, 40)
     dz = 0.025
     spacing = (0.03, 0.03, dz)
-    g_z = -9.81
+    g_z = -GRAVITY_M_S2
     z = cell_centres(shape, spacing)[2]
     surface_m = 0.6137  # inside a cell: a sharp, unaligned interface
     rho = np.where(z < surface_m, RHO_WATER, RHO_AIR)
@@ -356,7 +357,7 @@ def test_hydrostatic_pressure_of_water_under_air_is_exact():
     for k in range(shape[2] - 2, -1, -1):
         expected[k] = expected[k + 1] - g_z * rho_face_z[k + 1] * dz
     # Bottom pressure ~ rho_w g h_w: an order-one check that the discrete column is hydrostatic.
-    assert expected[0] == pytest.approx(RHO_WATER * 9.81 * (surface_m - 0.5 * dz), rel=0.05)
+    assert expected[0] == pytest.approx(RHO_WATER * GRAVITY_M_S2 * (surface_m - 0.5 * dz), rel=0.05)
     # rel_tol 1e-12 on the residual; the condition number (~ (n/pi)^2 times 833) amplifies it
     # to ~1e-8 in p at most.
     np.testing.assert_allclose(p, np.broadcast_to(expected, shape), rtol=1e-8)

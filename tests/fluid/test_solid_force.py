@@ -13,6 +13,7 @@ from fluid.grid import MacGrid
 from fluid.solid_force import cell_force_density, solid_face_force
 from fluid.solver import FluidSolver
 from fluid.stencils import avg_bwd
+from fluid.constants import GRAVITY_M_S2
 
 CASE = Path(__file__).resolve().parents[2] / "cases" / "fixed_sphere_drag.py"
 _spec = importlib.util.spec_from_file_location("fixed_sphere_drag_case", CASE)
@@ -87,7 +88,7 @@ def test_hydrodynamic_body_keeps_the_exact_buoyancy_and_is_checked():
     alpha_forced above alpha_s is refused by name."""
     h = 0.01
     grid = MacGrid((0, 0, 0), (h, h, h), (8, 8, 8))
-    fluid = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -9.81))
+    fluid = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -GRAVITY_M_S2))
     fluid.set_phi(np.ones(grid.shape))
     xgrid = exchange.ExchangeGrid(grid.origin_m, grid.spacing_m, grid.shape)
 
@@ -99,7 +100,7 @@ def test_hydrodynamic_body_keeps_the_exact_buoyancy_and_is_checked():
     for _ in range(5):
         fluid.step(None, alpha, np.zeros((3,) + grid.shape), 2650.0, alpha_forced=np.minimum(forced, alpha))
         total = fluid.solid_force_density.sum(axis=(1, 2, 3)) * grid.cell_volume_m3
-        buoyancy = 998.2 * alpha.sum() * grid.cell_volume_m3 * 9.81
+        buoyancy = 998.2 * alpha.sum() * grid.cell_volume_m3 * GRAVITY_M_S2
         assert abs(total[2] / buoyancy - 1) < 1e-10 and np.all(np.abs(total[:2]) < 1e-10 * buoyancy)
     with pytest.raises(ValueError, match="alpha_forced"):
         fluid.step(None, alpha, np.zeros((3,) + grid.shape), 2650.0, alpha_forced=np.minimum(alpha + 0.1, 1.0))

@@ -19,6 +19,7 @@ import pytest
 from fluid.boundary import NoSlipWall, Periodic
 from fluid.grid import MacGrid
 from fluid.solver import FluidSolver, PhaseProperties
+from fluid.constants import GRAVITY_M_S2
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -77,19 +78,19 @@ def film_mean_velocity_error(cells_in_film):
     would be driven by its own weight along the slope and take seconds to settle)."""
     depth, nu, rho = 0.01, 1e-3, 1000.0
     theta = np.arctan(1 / 20)
-    gravity = 9.81 * np.array([np.sin(theta), 0.0, -np.cos(theta)])
+    gravity = GRAVITY_M_S2 * np.array([np.sin(theta), 0.0, -np.cos(theta)])
     h = depth / cells_in_film
     grid = MacGrid((0, 0, 0), (h, h, h), (1, 1, cells_in_film + 2))
     walls = {"x-": Periodic(), "x+": Periodic(), "y-": Periodic(), "y+": Periodic(),
              "z-": NoSlipWall(), "z+": NoSlipWall()}
-    solver = FluidSolver(grid, walls, gravity, PhaseProperties(rho_water_kgm3=rho, mu_water_Pas=rho * nu))
+    solver = FluidSolver(grid, walls, gravity, PhaseProperties(rho_water_kg_m3=rho, mu_water_Pa_s=rho * nu))
     phi = np.zeros(grid.shape)
     phi[..., :cells_in_film] = 1.0
     solver.set_phi(phi)
     while solver.time_s < 0.6:  # e^{-pi^2 nu t / (4 H^2)} = 4e-7 of the start-up left
         solver.step()
     u = solver.velocity[0][0, 0, :cells_in_film]
-    exact_mean = 9.81 * np.sin(theta) * depth ** 2 / (3 * nu)
+    exact_mean = GRAVITY_M_S2 * np.sin(theta) * depth ** 2 / (3 * nu)
     return np.mean(u) / exact_mean - 1.0
 
 
@@ -105,13 +106,13 @@ def _still_water_max_speed(surface_in_cell, duration_s):
     cells of 2 cm, closed, water/air), the surface the given fraction up its cell."""
     from fluid.boundary import NoSlipWall
     grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
-    solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -9.81))
+    solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -GRAVITY_M_S2))
     z_low = grid.face_positions_m(2)[:-1]
     level_m = 0.20 + 0.02 * surface_in_cell
     solver.set_phi(np.broadcast_to(np.clip((level_m - z_low) / 0.02, 0, 1), grid.shape).copy())
     largest = 0.0
     while solver.time_s < duration_s:
-        largest = max(largest, solver.step().max_velocity_ms)
+        largest = max(largest, solver.step().max_velocity_m_s)
     return largest
 
 

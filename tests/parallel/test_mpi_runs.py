@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from fluid.parallel import slab_starts
+from fluid.constants import GRAVITY_M_S2
 
 ROOT = Path(__file__).resolve().parents[2]
 RELATIVE_TOLERANCE = 1e-10
@@ -51,7 +52,7 @@ def last_fields(path):
         steps = f["steps"]
         last = steps[sorted(steps.keys())[-1]]
         assert last.attrs["complete"]
-        return {name: last[name][()] for name in ("phi", "pressure_Pa", "velocity_ms")}, float(last.attrs["time_s"])
+        return {name: last[name][()] for name in ("phi", "pressure_Pa", "velocity_m_s")}, float(last.attrs["time_s"])
 
 
 DAM_BREAK = [ROOT / "cases" / "dam_break.py", "--set", "grid.cells_per_a=8"]
@@ -97,7 +98,7 @@ def test_state_saved_on_2_ranks_continues_on_4_and_on_1(dam_break_runs, tmp_path
         run_ranks(n_ranks, *DAM_BREAK, "--set", "run.end_T=1.0", "--set", f"run.start_state={state_2}",
                   "--out", out)
         continued[n_ranks], t = last_fields(out / "fields.h5")
-        assert t * np.sqrt(2 * 9.81 / 0.05715) == pytest.approx(1.0, rel=1e-12)
+        assert t * np.sqrt(2 * GRAVITY_M_S2 / 0.05715) == pytest.approx(1.0, rel=1e-12)
     for name in continued[1]:
         assert_same(continued[1][name], continued[4][name], f"{name} continued on 4 ranks")
 
