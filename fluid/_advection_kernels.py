@@ -1,6 +1,5 @@
-"""Numba twin of advection.reconstruct for the Koren limiter (the step's largest cost in
-numpy: 37 % of a 64^2 cavity step, measured with cProfile).  Same arithmetic, one pass, no
-temporaries; tests/fluid/test_kernels.py pins it to the numpy version.  `koren_value` is the
+"""Numba twin of advection.koren_numpy, the Koren limiter's face values.  Same arithmetic,
+one pass, no temporaries; tests/fluid/test_kernels.py pins it to the numpy version.  `koren_value` is the
 one-face limiter that the fused momentum kernel (_step_kernels.py) calls too."""
 import numba
 import numpy as np

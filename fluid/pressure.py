@@ -49,10 +49,10 @@ Choices and why:
 * Smoother storage: each level keeps f, the face weights and the diagonal padded per x-plane
   like p_pad (``plane_layout``), so that a colour pass sums every cell of a plane in two loops
   LLVM vectorises and then writes back its colour; bit for bit the one-cell formula.  The CG's
-  vectors are padded like p, so that its updates and dot products are flat loops.  With float32
-  this made a solve 1.64x faster (bench/bench_pressure.py, 128^3, idle: 1.04 -> 0.635 s).
+  vectors are padded like p, so that its updates and dot products are flat loops (the solve's
+  time: bench/README.md).
 * Set-up per beta field: face weights and the coarse betas in one numba pass each
-  (``face_weights``, ``coarsen_faces``); it was numpy (moveaxis, reduceat), 3.5x slower.
+  (``face_weights``, ``coarsen_faces``).
 * All-wall/periodic domains: K is singular with the constants as null space; the mean is
   projected out of rhs, of every preconditioned residual and of the result, and the
   coarsest LU grounds one unknown.
@@ -379,8 +379,7 @@ class PressureSolver:
     ~10% less time per solve). ``parallel`` runs the kernels of the larger levels on numba
     threads (``numba.set_num_threads`` sets how many). numba's OpenMP threads spin while
     idle: on a machine whose cores are shared, set OMP_WAIT_POLICY=PASSIVE before numba
-    starts its threads (see bench/bench_pressure.py: 2-thread solves were 10x slower than
-    serial with spinning on an oversubscribed machine).
+    starts its threads (spinning threads that wait for a core slow every kernel's join).
 
     A solver is built once per grid and reused every time step: ``solve`` takes the new
     beta field each call and rebuilds the coarse coefficients (a few percent of a solve).
