@@ -1,7 +1,7 @@
 """The coupled time step: particles to grid, one fluid step, grid to particles, DEM substeps.
 
-One coupling step advances the fluid and the DEM by the same dt_f (DESIGN.md, "one coupling
-step"), in the order the physics happens:
+One coupling step advances the fluid and the DEM by the same dt_f (docs/architecture.md, "One
+coupling step, top to bottom"), in the order the physics happens:
 
  1. particles to grid: the bodies' volume fraction `alpha_s`, rigid velocity `u_solid` and
     volume-weighted density in every cell (coupling/exchange.py, with the static concrete set),

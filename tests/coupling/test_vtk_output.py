@@ -1,7 +1,7 @@
 """Particle frames are read back by VTK's own XML readers (the ones ParaView uses).
 
 VTK is imported in a child process: importing `vtk` after YADE in one process segfaults on
-this build (YADE-NOTES section 0), and the test session may already hold YADE.
+this build (docs/yade.md), and the test session may already hold YADE.
 """
 import json
 import subprocess
