@@ -34,7 +34,7 @@ WRAPPED = (
     (FluidSolver, "_stage_forcing", "forcing (solid on faces)"),
     (FluidSolver, "_stage_momentum", "momentum (rest)"),
     (FluidSolver, "_body_force", "body forces"),
-    (solver_module.advection, "momentum_stage", "momentum: advection, viscous, body forces, grad p"),
+    (solver_module.advection, "momentum_stage", "momentum: advection, viscous, forces, grad p"),
     (FluidSolver, "_stage_projection", "projection (rhs, correction)"),
     (PressureSolver, "solve", "pressure solve"),
     (FluidSolver, "_stage_vof", "VOF"),
