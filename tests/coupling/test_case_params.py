@@ -3,7 +3,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from coupling.case import CaseArgumentError, apply_overrides, parse_case_args, require
+from coupling.case import CaseArgumentError, apply_overrides, parse_case_args, require, require_each, require_positive
 
 
 @dataclass(frozen=True)
@@ -16,8 +16,20 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Flow:
+    depth_m: float = 0.1
+    discharge_m3_s: float = 0.5
+    steps: int = 2
+
+    def __post_init__(self):
+        require_positive(self, "depth_m", "discharge_m3_s")
+        require_each(self, ("steps",), lambda n: n >= 1, "must be >= 1")
+
+
+@dataclass(frozen=True)
 class Case:
     box: Box = field(default_factory=Box)
+    flow: Flow = field(default_factory=Flow)
     viscous: bool = True
     label: str = "a"
 
@@ -37,6 +49,9 @@ def test_nested_override_parses_by_type():
     ("box.size_m=1,-2,3", "box.size_m must be positive"),
     ("viscous=maybe", "expected true or false"),
     ("box=3", "is a section"),
+    ("flow.discharge_m3_s=0", "flow.discharge_m3_s must be > 0"),
+    ("flow.depth_m=-1", "flow.depth_m must be > 0"),
+    ("flow.steps=0", "flow.steps must be >= 1"),
     ("cells", "expected key=value"),
 ])
 def test_bad_override_names_the_key(assignment, words):
