@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fluid import FluidSolver, MacGrid, NoSlipWall, Periodic, SolverSettings
+from fluid import FluidSolver, MacGrid, Periodic, SolverSettings
 from fluid.contributions import SmagorinskyViscosity, UniformForceDensity
 
 from step_reference import FACES, fields
