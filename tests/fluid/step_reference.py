@@ -71,5 +71,12 @@ def fields():
         numba.set_num_threads(threads)
 
 
+def host_cpu():
+    """The CPU numba compiles for (name and features): the pressure solve's dot products may
+    add in any order (fastmath 'reassoc'), so their last bits depend on the vector width."""
+    import llvmlite.binding as llvm
+    return f"{llvm.get_host_cpu_name()} {llvm.get_host_cpu_features().flatten()}"
+
+
 if __name__ == "__main__":
-    np.savez_compressed(sys.argv[1], **fields())
+    np.savez_compressed(sys.argv[1], cpu=np.array(host_cpu()), **fields())

@@ -11,17 +11,26 @@ import pytest
 from fluid import FluidSolver, MacGrid, Periodic, SolverSettings
 from fluid.contributions import SmagorinskyViscosity, UniformForceDensity
 
-from step_reference import FACES, fields
+from step_reference import FACES, fields, host_cpu
 
 REFERENCE = Path(__file__).parent / "data" / "step_reference.npz"
 
 
 def test_step_is_bit_for_bit_the_reference():
+    """Bit for bit on the CPU that wrote the reference (its name and features are stored with
+    it); on another CPU the pressure solve's reassociated sums may differ in their last bits,
+    and the fields must then agree to 1e-12 of their largest value."""
     reference = np.load(REFERENCE)
     now = fields()
-    assert sorted(now) == sorted(reference.files)
-    for key in reference.files:
-        assert np.array_equal(now[key], reference[key]), key
+    keys = [key for key in reference.files if key != "cpu"]
+    assert sorted(now) == sorted(keys)
+    same_cpu = str(reference["cpu"]) == host_cpu()
+    for key in keys:
+        if same_cpu:
+            assert np.array_equal(now[key], reference[key]), key
+        else:
+            scale = max(float(np.max(np.abs(reference[key]))), 1e-300)
+            np.testing.assert_allclose(now[key], reference[key], rtol=0, atol=1e-12 * scale, err_msg=key)
 
 
 def _periodic_water(gravity_m_s2, settings=SolverSettings()):
