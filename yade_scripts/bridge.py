@@ -9,7 +9,7 @@ A body is a gravel clump (its members) or a lone sphere (a concrete sphere, a fr
 one member at offset 0).
 
 Reading uses cached `State` wrappers (they hold shared pointers, so they stay valid) and
-`__getinitargs__`, the fastest way out of minieigen (YADE-NOTES section 1: ~1.1 ms per 1000
+`__getinitargs__`, the fastest way out of minieigen (about 1.1 ms per 1000
 bodies).  Loads are written with `O.forces.setPermF/setPermT`, held over the DEM substeps at no
 measurable cost per step; they are not saved by `O.save` and are lost by `O.forces.reset()`, so
 the coupled loop writes them every coupling step.

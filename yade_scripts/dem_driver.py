@@ -1,7 +1,7 @@
 """The DEM as the coupled loop sees it (coupling/loop.py): read, hold loads, advance.
 
 `YadeDem` wraps a BodyBridge and the current YADE scene.  It advances YADE with a Python loop of
-`O.step()`: `O.run(n, True)` polls with 40 ms sleeps (YADE-NOTES section 4), which would cost
+`O.step()`: `O.run(n, True)` polls with 40 ms sleeps (docs/yade.md), which would cost
 more than the DEM steps themselves for small scenes.  The step size is set to exactly
 duration_s / n_steps, so the DEM clock ends where the fluid's does.
 """

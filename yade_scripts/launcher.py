@@ -2,7 +2,7 @@
 
 `yade -x case.py` opens, before it runs the script, a Python console on TCP 9000 and an
 unauthenticated XML-RPC server on TCP 21000, both on all interfaces (any local user can pause
-the run through the latter; YADE-NOTES.md section 5).  A simulation has no business listening
+the run through the latter; docs/yade.md).  A simulation has no business listening
 on the network, and `import yade` under /usr/bin/python3 opens nothing.  So a case that finds
 itself inside the launcher replaces the process (exec) by /usr/bin/python3 running the same
 script with the same arguments: the servers' sockets are not inheritable and close with the
