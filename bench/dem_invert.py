@@ -1,24 +1,27 @@
-"""Build time, sphere / bond counts and DEM cost of a 1 m x 0.6 m x 0.06 m invert with ~50 clumps on it.
+"""Build time, sphere / bond counts and DEM cost of the default reach's invert (cases/invert.py's
+section: 1 m long, 0.6 m bottom, 30 deg slopes rising 0.1 m, 0.1 m of concrete) with 50 clumps on it.
 
-Run:  OMP_NUM_THREADS=1 PYTHONPATH=$PWD /usr/bin/python3 bench/dem_invert.py   (about a minute)
-Prints figures only; the numbers depend on the machine and its load (the 2-core box is shared).
+Run:  OMP_NUM_THREADS=1 /usr/bin/python3 bench/dem_invert.py [DYNAMIC_LAYERS ...]   (a minute each)
+One block per number of dynamic layers (default: 2, the project's, and 99, every sphere above the
+foundation dynamic: what the skin saves at equal depth).  Prints figures only.
 """
 import math
+import sys
 import time
 
 import numpy as np
 
-from yade_scripts import gravel, invert_builder, materials
+from yade_scripts import abrasion, gravel, invert_builder, materials
 from yade import O
 from fluid.constants import GRAVITY_M_S2
 
 CONCRETE = materials.ContactMaterial(young_pa=3e10, poisson=0.2, friction_angle_rad=math.radians(35),
-                                     density_kg_m3=2400.0)
-GRAVEL = materials.ContactMaterial(young_pa=3e10, poisson=0.2, friction_angle_rad=math.radians(35),
+                                     density_kg_m3=2300.0)
+GRAVEL = materials.ContactMaterial(young_pa=1e8, poisson=0.25, friction_angle_rad=math.radians(30),
                                    density_kg_m3=2650.0, restitution=0.5)
 RADIUS_M = 0.01
 N_CLUMPS = 50
-N_STEPS = 2000   # warm-up, then as many timed
+N_STEPS = 1000   # warm-up, then as many timed, twice
 
 
 def lower_onto_bed(created, concrete_centres_m, concrete_radius_m, gap_m):
@@ -49,50 +52,50 @@ def lower_onto_bed(created, concrete_centres_m, concrete_radius_m, gap_m):
     return count
 
 
-def main():
+def run(dynamic_layers):
+    O.reset()
     slope = math.atan(1 / 20)
-    labels = materials.assemble_engines(GRAVITY_M_S2 * np.array([math.sin(slope), 0.0, -math.cos(slope)]))
+    materials.assemble_engines(GRAVITY_M_S2 * np.array([math.sin(slope), 0.0, -math.cos(slope)]))
     cm = materials.add_concrete_material(CONCRETE)
     gm = materials.add_gravel_material(GRAVEL)
-    section = invert_builder.InvertSection(bottom_width_m=0.6, depth_m=0.06, reach_length_m=1.0)
+    section = invert_builder.InvertSection(bottom_width_m=0.6, depth_m=0.1, reach_length_m=1.0, side_slope_deg=30.0,
+                                           side_height_m=0.1)
     t0 = time.perf_counter()
     inv = invert_builder.build_invert(section, RADIUS_M, cm, 2.7e6, CONCRETE.friction_angle_rad,
-                                      origin_m=(0.0, 0.0, 0.0))
+                                      dynamic_layers=dynamic_layers)
     build_s = time.perf_counter() - t0
-    print(f"engines: {labels}")
-    print(f"invert 1 m x 0.6 m x 0.06 m, r = {RADIUS_M} m: {len(inv.ids)} spheres ({inv.fixed.sum()} fixed), "
-          f"{len(inv.bonds.pairs)} bonds, built in {build_s:.3f} s")
-
+    print(f"dynamic layers {dynamic_layers}: {len(inv.ids)} spheres ({int(inv.dynamic.sum())} dynamic), "
+          f"{len(inv.bond_pairs)} bonds, built in {build_s:.2f} s")
     rng = np.random.default_rng(1)
     plan = gravel.plan_gravel(200.0, (0.04, 0.05, 0.075), (0.3, 0.4, 0.3), GRAVEL.density_kg_m3, rng)
-    t0 = time.perf_counter()
     created = gravel.feed_clumps(plan, np.arange(N_CLUMPS), (0.0, -0.3, 0.0), (1.0, 0.3, 0.12), (0, 0, 0), gm, rng)
-    feed_s = time.perf_counter() - t0
-    n_members = sum(len(m) for _, m in created)
-    print(f"fed {N_CLUMPS} clumps ({n_members} member spheres) in {feed_s:.3f} s")
     lowered = lower_onto_bed(created, inv.centres_m, RADIUS_M, gap_m=1e-6)
-    print(f"{lowered} clumps lowered to rest on the bed (the others stay where the feeder put them)")
-    members = [m for _, ms in created for m in ms]
-    masses = [O.bodies[c].state.mass for c, _ in created]
-    radii = [O.bodies[m].shape.radius for m in members]
-    O.dt = materials.dem_time_step_s(GRAVEL.young_pa, min(radii), max(radii), min(masses), CONCRETE.young_pa,
-                                     RADIUS_M, CONCRETE.density_kg_m3)
-    print(f"dt = {O.dt:.3e} s")
-    concrete = set(inv.ids.tolist())
+    engine = abrasion.AbrasionEngine(inv, abrasion.AbrasionParams(), gm)
+    largest = [max(O.bodies[m].shape.radius for m in ms) for _, ms in created]
+    O.dt = materials.dem_time_step_s([O.bodies[c].state.mass for c, _ in created], largest, GRAVEL.young_pa,
+                                     CONCRETE.young_pa, RADIUS_M, CONCRETE.density_kg_m3, inv.inertia_factor)
     for _ in range(N_STEPS):
         O.step()
+        engine.step()
     t0 = time.perf_counter()
     for _ in range(N_STEPS):
         O.step()
-    per_step_ms = 1e3 * (time.perf_counter() - t0) / N_STEPS
-    gc = sum(1 for i in O.interactions if i.isReal and ((i.id1 in concrete) != (i.id2 in concrete)))
-    on_bed = {O.bodies[i.id1 if i.id1 not in concrete else i.id2].clumpId for i in O.interactions
-              if i.isReal and ((i.id1 in concrete) != (i.id2 in concrete))}
-    print(f"after {2 * N_STEPS} steps: {len(on_bed)} clumps touch the invert, "
-          f"{gc} gravel-concrete contacts, {O.interactions.countReal()} real interactions")
-    print(f"DEM step: {per_step_ms:.2f} ms/step over {N_STEPS} steps (OMP threads: {O.numThreads})")
-    print(f"intact bonds: {invert_builder.intact_bond_mask(inv).sum()} of {len(inv.bonds.pairs)}")
+    yade_ms = 1e3 * (time.perf_counter() - t0) / N_STEPS
+    t0 = time.perf_counter()
+    for _ in range(N_STEPS):
+        O.step()
+        engine.step()
+    both_ms = 1e3 * (time.perf_counter() - t0) / N_STEPS
+    moving = len(created) + int(inv.dynamic.sum())
+    print(f"  {lowered} of {N_CLUMPS} clumps on the bed; dt = {O.dt:.3e} s; {O.interactions.countReal()} real interactions "
+          f"computed per step; YADE step {yade_ms:.2f} ms, with the abrasion engine {both_ms:.2f} ms "
+          f"({moving / both_ms * 1e3:.3g} moving body-steps/s); OMP threads {O.numThreads}")
     O.pause()
+
+
+def main():
+    for layers in [int(a) for a in sys.argv[1:]] or [2, 99]:
+        run(layers)
 
 
 if __name__ == "__main__":

@@ -169,10 +169,10 @@ class Feeder:
         self.interval_s = p.sediment.feed_interval_s
         self.batch_volume_m3 = p.sediment.feed_rate_m3s * self.interval_s
         self.volume_m3 = plan.mass_kg / p.gravel.density_kg_m3
-        # Stones appear just above the flat bottom, over its width, as if carried in by the flow.
-        half_bottom = 0.5 * p.channel.bottom_width_m
-        self.box_min = (0.0, -half_bottom, 0.005)
-        self.box_max = (p.sediment.feed_zone_length_m, half_bottom, 0.45)
+        # Stones appear over the flat bottom's width, each just above it, as if carried in along the bed.
+        self.half_bottom_m = 0.5 * p.channel.bottom_width_m
+        self.feed_zone_length_m = p.sediment.feed_zone_length_m
+        self.bounding_radius_m = gravel_lib.bounding_radius_m(plan)
         self.velocity = (entry_velocity_ms, 0.0, 0.0)
         self.next_stone = 0
         self.next_time_s = 0.0
@@ -188,11 +188,16 @@ class Feeder:
         if count == 0:
             return []
         indices = np.arange(self.next_stone, self.next_stone + count)
-        created = gravel_lib.feed_clumps(self.plan, indices, self.box_min, self.box_max, self.velocity,
-                                         self.material_id, self.rng, **_obstacles(clump_ids))
+        fed = []
+        for n in indices.tolist():      # one at a time, each in a box that just holds it above the bed
+            top = 0.005 + 2.0 * self.bounding_radius_m[n] + 0.002
+            created = gravel_lib.feed_clumps(self.plan, [n], (0.0, -self.half_bottom_m, 0.005),
+                                             (self.feed_zone_length_m, self.half_bottom_m, top), self.velocity,
+                                             self.material_id, self.rng, **_obstacles(clump_ids + fed))
+            fed += [clump_id for clump_id, _ in created]
         self.next_stone += count
         self.fed_volume_m3 += float(self.volume_m3[indices].sum())
-        return [clump_id for clump_id, _ in created]
+        return fed
 
 
 def _obstacles(clump_ids):

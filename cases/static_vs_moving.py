@@ -3,25 +3,24 @@
 Fukuda & Fukuoka (section 1) build their abrasion model on the mechanical energy that moving
 gravel loses in collisions, not on contact forces, so that "a large amount of static
 deposited particles" does not abrade the invert.  This case shows it with the engine of
-yade_scripts/abrasion.py: a heap of gravel spheres settles on a bonded invert slab; with the
-engine installed, the heap rests for `run.phase_steps` DEM steps (static phase), then every
-stone is given `run.moving_speed_m_s` along x for as many steps (moving phase).  The booked
-energy of the static phase stays at the level of the elastic energy stored in the loaded
-contacts and bonds; the moving phase books energy that grows with the sliding and rolling.
+yade_scripts/abrasion.py, running from the moment the stones land: flat stones set down on a
+bonded invert slab land and settle (`run.settle_steps`), rest for `run.phase_steps` DEM steps
+(static phase), then every stone is given `run.moving_speed_m_s` along x for as many steps
+(moving phase).  The landing books energy; the stones at rest book none that grows; the moving
+phase books energy that grows with the sliding.
 
-Assumptions (each a parameter below): stones are single spheres (the abrasion bookkeeping
-does not depend on the shape); Young's moduli 1e8 Pa as in cases/invert.py (softer contacts
-for a longer DEM step: the energy a dashpot and a slider lose does not depend on k); no water.
-The invert is the project's (invert_builder: inertia factor, lattice damping of the
-concrete by NewtonIntegrator, materials' docstring).  The heap settles with that damping on
-the stones too; they are made free (undamped, materials.make_free_body) before the engine
-is installed, so the stones lose energy in either phase only through their contacts.
+Assumptions (each a parameter below): the stones are the gravel library's "flat" shape (a
+3 x 2 raft of spheres, yade_scripts/gravel.py) lying flat, so that they can rest: spheres on a
+flat bed roll apart; gravel E = 1e8 Pa as in cases/invert.py (softer contacts for a longer DEM
+step: the energy a dashpot and a slider lose does not depend on k); no water.  The invert is the
+project's (invert_builder: stiff bonds, inertia factor, dynamic skin, lattice damping).
 
 Run (about 10 s on one core):
     yade -x cases/static_vs_moving.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/static_vs_moving.py --help
-Output in DIR: params.json and summary.json = {static: {abraded_volume_m3, sum_dE_J,
-simulated_time_s}, moving: {...}, C_w, beta}.
+Output in DIR: params.json and summary.json = {settle, static, moving: {abraded_volume_m3,
+lost_energy_j (what the contacts lost, raw), booked_energy_j (times beta, on the concrete),
+simulated_time_s}, c_w_m3_per_j, beta}.
 """
 from yade_scripts.launcher import leave_yade_launcher
 
@@ -30,14 +29,17 @@ leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/b
 import json
 import math
 import sys
+
+import numpy as np
 from dataclasses import dataclass, field
 
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
 from coupling.case import parse_case_args, require, write_params
-from yade_scripts import abrasion, materials
+from yade_scripts import abrasion, gravel, materials
 from yade_scripts.invert_builder import InvertSection, build_invert
+from yade_scripts.invert_scene import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,7 @@ class Invert:
     width_m: float = 0.16
     depth_m: float = 0.06              # three layers of 0.02 m spheres, the lowest fixed
     sphere_radius_m: float = 0.01      # paper: 0.02 m spheres
-    young_pa: float = 1e8
+    young_pa: float = 3e10             # real concrete: the bonds' stiffness (invert_builder)
     friction_angle_deg: float = 35.0
 
     def __post_init__(self):
@@ -56,18 +58,17 @@ class Invert:
 
 @dataclass(frozen=True)
 class Gravel:
-    radius_m: float = 0.02
-    layers: int = 2                    # the heap: a square array of stones, this many layers high
-    per_side: int = 3
+    size_m: float = 0.05               # nominal (sieve) size of the flat stones
+    per_side: int = 3                  # a square array of stones on the slab
     young_pa: float = 1e8
     restitution: float = 0.5
     friction_angle_deg: float = 30.0
     density_kg_m3: float = 2650.0
 
     def __post_init__(self):
-        for key in ("radius_m", "young_pa", "density_kg_m3"):
+        for key in ("size_m", "young_pa", "density_kg_m3"):
             require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
-        require(self.layers >= 1 and self.per_side >= 1, "layers/per_side", "must be >= 1", (self.layers, self.per_side))
+        require(self.per_side >= 1, "per_side", "must be >= 1", self.per_side)
         require(0 < self.restitution <= 1, "restitution", "must lie in (0, 1]", self.restitution)
 
 
@@ -84,7 +85,7 @@ class Abrasion:
 
 @dataclass(frozen=True)
 class Run:
-    settle_steps: int = 15000
+    settle_steps: int = 4000
     phase_steps: int = 4000
     moving_speed_m_s: float = 1.0
 
@@ -103,59 +104,65 @@ class StaticVsMoving:
 
 
 def build(p):
-    """The slab, the heap on its middle, and the engines; returns (concrete ids, stone ids)."""
+    """The slab, the stones on its middle, and the abrasion engine; returns (engine, stone ids)."""
     concrete = materials.add_concrete_material(materials.ContactMaterial(
-        young_pa=p.invert.young_pa, poisson=0.3, friction_angle_rad=math.radians(p.invert.friction_angle_deg),
-        density_kg_m3=2400.0))
+        young_pa=p.invert.young_pa, poisson=0.2, friction_angle_rad=math.radians(p.invert.friction_angle_deg),
+        density_kg_m3=2300.0))
     stone = materials.add_gravel_material(materials.ContactMaterial(
         young_pa=p.gravel.young_pa, poisson=0.3, friction_angle_rad=math.radians(p.gravel.friction_angle_deg),
         density_kg_m3=p.gravel.density_kg_m3, restitution=p.gravel.restitution))
-    materials.assemble_engines((0.0, 0.0, -9.81))
+    materials.assemble_engines((0.0, 0.0, -GRAVITY_M_S2))
     section = InvertSection(bottom_width_m=p.invert.width_m, depth_m=p.invert.depth_m, reach_length_m=p.invert.length_m)
     invert = build_invert(section, p.invert.sphere_radius_m, concrete, p.abrasion.tensile_strength0_pa,
                           math.radians(p.invert.friction_angle_deg))
     top_z = float(invert.centres_m[:, 2].max()) + p.invert.sphere_radius_m
-    r = p.gravel.radius_m
-    x0 = 0.25 * p.invert.length_m
+    rel_pos, rel_r = gravel.shape("flat")
+    size = p.gravel.size_m
+    mass = p.gravel.density_kg_m3 * gravel.union_mass_properties(rel_pos * size, rel_r * size, 1.0)[0]
+    spacing = (rel_pos[:, :2].ptp(axis=0) + 2 * rel_r.max()).max() * size * 1.1
+    x0, n = 0.25 * p.invert.length_m, p.gravel.per_side
     stones = []
-    for k in range(p.gravel.layers):
-        for i in range(p.gravel.per_side):
-            for j in range(p.gravel.per_side):
-                centre = (x0 + 2.05 * r * i, 2.05 * r * (j - 0.5 * (p.gravel.per_side - 1)), top_z + r * (1 + 2.05 * k))
-                stones.append(O.bodies.append(utils.sphere(centre, r, material=stone, mask=materials.INTERACT_BIT)))
-    O.dt = materials.dem_time_step_s(p.gravel.young_pa, r, r, p.gravel.density_kg_m3 * 4 / 3 * math.pi * r**3,
-                                     p.invert.young_pa, p.invert.sphere_radius_m, 2400.0)
-    return invert.ids, stones
+    for i in range(n):
+        for j in range(n):
+            centre = np.array([x0 + spacing * i, spacing * (j - 0.5 * (n - 1)), top_z + rel_r.max() * size + 2e-4])
+            members = [utils.sphere(tuple(centre + q * size), float(r * size), material=stone,
+                                    mask=materials.INTERACT_BIT | materials.STONE_BIT) for q, r in zip(rel_pos, rel_r)]
+            clump_id, _ = O.bodies.appendClumped(members)
+            O.bodies[clump_id].state.mass = mass
+            materials.make_free_body(clump_id)
+            gravel.set_member_masses_to_clump_mass(clump_id)
+            stones.append(clump_id)
+    r = float(rel_r.min() * size)
+    args = (mass, float(rel_r.max() * size), p.gravel.young_pa, p.invert.young_pa,
+            p.invert.sphere_radius_m, 2300.0, invert.inertia_factor)
+    engine = abrasion.AbrasionEngine(invert, abrasion.AbrasionParams(
+        abrasion_coeff_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j, tensile_strength0_pa=p.abrasion.tensile_strength0_pa,
+        acceleration_beta=p.abrasion.acceleration_beta), stone,
+        time_steps_s=(materials.dem_time_step_s(*args), materials.dem_time_step_s(*args, with_fragments=True)))
+    return engine, stones
 
 
 def phase(engine, n_steps):
     """Run n_steps; return what the engine booked during them."""
-    engine_before = (float(engine.energy_j().sum()), engine.abraded_volume_m3())
+    before = (engine.lost_energy_j, engine.booked_energy_total_j(), engine.abraded_volume_m3())
     t0 = O.time
     for _ in range(n_steps):
         O.step()
-    engine.sample_bonds()   # bond energies sampled at the end of the phase
-    return dict(sum_dE_J=float(engine.energy_j().sum()) - engine_before[0],
-                abraded_volume_m3=engine.abraded_volume_m3() - engine_before[1],
-                simulated_time_s=O.time - t0)
+        engine.step()
+    return dict(lost_energy_j=engine.lost_energy_j - before[0], booked_energy_j=engine.booked_energy_total_j() - before[1],
+                abraded_volume_m3=engine.abraded_volume_m3() - before[2], simulated_time_s=O.time - t0)
 
 
 def main(argv):
     p, out_dir = parse_case_args(StaticVsMoving(), argv, __doc__, default_out="runs/static_vs_moving")
     write_params(out_dir, p, "static_vs_moving")
-    concrete_ids, stones = build(p)
-    for _ in range(p.run.settle_steps):
-        O.step()
-    for stone_id in stones:
-        materials.make_free_body(stone_id)
-    engine = abrasion.install(concrete_ids, abrasion.AbrasionParams(
-        abrasion_coeff_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
-        tensile_strength0_pa=p.abrasion.tensile_strength0_pa, acceleration_beta=p.abrasion.acceleration_beta))
+    engine, stones = build(p)
+    settle = phase(engine, p.run.settle_steps)
     static = phase(engine, p.run.phase_steps)
     for stone_id in stones:
         O.bodies[stone_id].state.vel = (p.run.moving_speed_m_s, 0.0, 0.0)
     moving = phase(engine, p.run.phase_steps)
-    summary = dict(static=static, moving=moving, C_w=p.abrasion.abrasion_coeff_m3_per_j,
+    summary = dict(settle=settle, static=static, moving=moving, c_w_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
                    beta=p.abrasion.acceleration_beta)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))

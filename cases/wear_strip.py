@@ -14,7 +14,8 @@ lose at contacts with the concrete is booked, nothing is capped; spheres wear th
 the ones under them are exposed; bonds break under load against the lowered strengths and spheres
 with no bond left leave as fragments, carried off (taken out of the patch after one strip length).
 The acceleration factor is the paper's 4800 (33.3 h of the experiment in 25 s); at it the most-hit
-place loses three sphere layers in well under the default run.
+place loses three sphere layers in well under the default run.  The run stops early, saying so, if
+the wear reaches the lowest layer (the bottom of the concrete modelled).
 
 Run (about 5 minutes on one core of this 2-core machine):
     yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
@@ -76,7 +77,7 @@ class Stream:
 
 @dataclass(frozen=True)
 class Run:
-    end_time_s: float = 1.5
+    end_time_s: float = 1.0
     output_interval_s: float = 0.05
     time_step_safety: float = materials.DEFAULT_TIME_STEP_SAFETY
     seed: int = 1
@@ -118,10 +119,11 @@ def build_scene(p, rng):
                                   p.gravel.density_kg_m3, rng)
     engine = invert_scene.abrasion_engine(invert, p, gravel_id,
                                           invert_scene.time_steps_s(plan, p.gravel, p.concrete, p.run.time_step_safety))
-    top = float(gravel_lib.bounding_radius_m(plan).max())
-    created = gravel_lib.feed_clumps(plan, np.arange(len(plan.mass_kg)), (0.0, 0.0, top),
-                                     (length, width, top + 0.3), (0.5 * p.stream.water_velocity_m_s, 0.0, 0.0),
-                                     gravel_id, rng)
+    # the stones start just above the bed, moving at half the water's velocity: a stream already
+    # under way, not a drop from a height
+    height = 2.0 * float(gravel_lib.bounding_radius_m(plan).max()) + 0.02
+    created = gravel_lib.feed_clumps(plan, np.arange(len(plan.mass_kg)), (0.0, 0.0, 0.0), (length, width, height),
+                                     (0.5 * p.stream.water_velocity_m_s, 0.0, 0.0), gravel_id, rng)
     stones = [clump_id for clump_id, _ in created]
     pull = WaterPull((p.stream.water_velocity_m_s, 0.0, 0.0), p.stream.water_density_kg_m3, gravity)
     for clump_id in stones:
@@ -198,7 +200,12 @@ def main(argv):
     record()
     next_output_s = p.run.output_interval_s
     stepping_wall_s = 0.0
+    stop_reason = "end time"
     while O.time < p.run.end_time_s - 1e-12:
+        if engine.foundation_spheres_gone():
+            stop_reason = "the wear reached the bottom of the modelled concrete (raise strip.layers to go on)"
+            print(f"wear_strip: stopping at {O.time:.3f} s: {stop_reason}", flush=True)
+            break
         started = time.perf_counter()
         while O.time < min(next_output_s, p.run.end_time_s) - 1e-12:
             O.step()
@@ -213,7 +220,7 @@ def main(argv):
 
     s = engine.summary()
     summary = {
-        "case": "wear_strip", "simulated_time_s": O.time, "dem_steps": O.iter, "wall_time_s": time.perf_counter() - wall_start,
+        "case": "wear_strip", "stopped_by": stop_reason, "simulated_time_s": O.time, "dem_steps": O.iter, "wall_time_s": time.perf_counter() - wall_start,
         "dem_wall_time_s": stepping_wall_s, "omp_threads": O.numThreads,
         "sphere_diameter_m": p.concrete.sphere_diameter_m, "beta": p.abrasion.beta,
         "c_w_m3_per_j": p.abrasion.c_w_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,

@@ -415,6 +415,11 @@ class AbrasionEngine:
         """Worn plus fractured volume: the volume the bed has lost."""
         return float(self.volume_gone_m3().sum())
 
+    def foundation_spheres_gone(self):
+        """How many of the lowest spheres (the modelled depth's bottom) are gone: once one is, the
+        wear has gone through the concrete modelled there, and the invert must be deeper."""
+        return int(np.count_nonzero(self.invert.foundation & (self.fate != IN_PLACE)))
+
     def abrasion_depth_m(self, x_edges_m, y_edges_m):
         """Abrasion depth on a plan-view grid: the volume gone from the spheres whose lattice
         position falls in a cell, over the cell's area.  Returns an (nx, ny) array."""
@@ -439,6 +444,7 @@ class AbrasionEngine:
             max_gamma_f_in_place=float(self.gamma_f()[self.fate == IN_PLACE].max(initial=0.0)),
             bonds_intact=int(np.count_nonzero(self.invert.bond_intact)),
             bonds_broken_by_load=int(np.count_nonzero(self.invert.bond_broken_by_load)),
+            foundation_spheres_gone=self.foundation_spheres_gone(),
             dynamic_spheres=int(np.count_nonzero(self.invert.dynamic)))
 
     # ---------- state ----------

@@ -20,10 +20,12 @@ class YadeDem:
     """The bodies in `body_ids` (clumps or lone spheres) of the current scene.
 
     dt_max_s: the largest stable DEM step (e.g. a fraction of utils.PWaveTimeStep()); the
-    loop takes ceil(dt_f / dt_max_s) substeps per fluid step.
+    loop takes ceil(dt_f / dt_max_s) substeps per fluid step.  after_step: callables run after
+    every DEM step, in order (the abrasion engine's `step`).
     """
 
-    def __init__(self, body_ids, dt_max_s):
+    def __init__(self, body_ids, dt_max_s, after_step=()):
+        self.after_step = list(after_step)
         if not (dt_max_s > 0 and math.isfinite(dt_max_s)):
             raise ValueError(f"dt_max_s must be finite and > 0 (got {dt_max_s!r})")
         self.bridge = BodyBridge(body_ids)
@@ -59,9 +61,11 @@ class YadeDem:
         if not duration_s / n_steps <= self.dt_max_s * (1.0 + 1e-9):
             raise ValueError(f"duration_s / n_steps = {duration_s / n_steps:.3e} s exceeds dt_max_s {self.dt_max_s:.3e} s")
         O.dt = duration_s / n_steps
-        step = O.step
+        step, hooks = O.step, self.after_step
         for _ in range(int(n_steps)):
             step()
+            for hook in hooks:
+                hook()
 
 
 def _body_density(body_id):

@@ -32,6 +32,11 @@ class WaterPull:
         self._steps = 0
 
     def add(self, body_id, solid_density_kg_m3):
+        # A body appended since the last step has no slot in YADE's force container yet, and a
+        # permanent force set on it then fails the container's size assertion (2023.02a): a zero force
+        # and a sync make the slot.
+        O.forces.addF(body_id, (0.0, 0.0, 0.0))
+        O.forces.f(body_id, sync=True)
         state = O.bodies[body_id].state
         volume = state.mass / solid_density_kg_m3
         diameter = (6.0 * volume / math.pi) ** (1.0 / 3.0)

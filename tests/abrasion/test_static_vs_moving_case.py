@@ -1,9 +1,11 @@
-"""cases/static_vs_moving.py end to end: the heap at rest books nothing that grows, the same
-gravel moving books a lot (about 6 s of CPU)."""
+"""cases/static_vs_moving.py end to end: stones at rest book nothing that grows, the same
+stones moving book a lot (about 10 s of CPU)."""
 import json
 import os
 import subprocess
 import sys
+
+import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -13,14 +15,17 @@ def test_case_writes_a_summary_where_only_moving_gravel_abrades(tmp_path):
     subprocess.run([sys.executable, os.path.join(ROOT, "cases", "static_vs_moving.py"), "--out", str(tmp_path)],
                    check=True, env=env, cwd=ROOT, capture_output=True, timeout=600)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["C_w"] == 1.1e-7 and summary["beta"] == 4800.0
-    static, moving = summary["static"], summary["moving"]
-    assert static["simulated_time_s"] == moving["simulated_time_s"] > 0
-    # Measured: static sum_dE 4.3e-3 J, abraded 7.2e-10 m3 (the heap's last settling);
-    # moving 481 J and 5.3e-5 m3: ratios 9e-6 and 1.4e-5.  1e-4 leaves room for a different
-    # settling history without letting a growing static booking pass.
-    assert moving["sum_dE_J"] > 10.0
-    assert abs(static["sum_dE_J"]) < 1e-4 * moving["sum_dE_J"]
+    assert summary["c_w_m3_per_j"] == 1.1e-7 and summary["beta"] == 4800.0
+    settle, static, moving = summary["settle"], summary["static"], summary["moving"]
+    assert static["simulated_time_s"] == pytest.approx(moving["simulated_time_s"], rel=1e-9) and static["simulated_time_s"] > 0
+    # Measured: the landing books 75 J; at rest -1.1e-6 J (the lattice's residual ringing, of
+    # either sign) and -1.2e-13 m3; moving 509 J and 5.6e-5 m3: ratios 2e-9.  1e-4 leaves room
+    # for another settling history without letting a growing static booking pass.
+    assert settle["booked_energy_j"] > 0
+    assert moving["booked_energy_j"] > 10.0
+    assert moving["booked_energy_j"] == 0.5 * summary["beta"] * moving["lost_energy_j"] or \
+        abs(moving["booked_energy_j"] / (0.5 * summary["beta"] * moving["lost_energy_j"]) - 1) < 1e-12
+    assert abs(static["booked_energy_j"]) < 1e-4 * moving["booked_energy_j"]
     assert abs(static["abraded_volume_m3"]) < 1e-4 * moving["abraded_volume_m3"]
     assert (tmp_path / "params.json").exists()
 

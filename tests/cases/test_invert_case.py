@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-SHORT = ["--set", "run.end_time_s=0.08", "--set", "channel.reach_length_m=0.5", "--set", "gravel.feed_interval_s=0.02"]
+SHORT = ["--set", "run.end_time_s=0.3", "--set", "channel.reach_length_m=0.5", "--set", "sediment.feed_interval_s=0.02"]
 
 
 def _listening_pids():
@@ -70,13 +70,14 @@ def test_default_case_runs_through_yade_without_listening(tmp_path):
 
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["stones_fed"] > 0 and summary["fed_volume_m3"] > 0
-    assert summary["concrete_spheres"] > 0 and summary["bonds_intact"] <= summary["bonds_initial"]
+    assert summary["concrete_spheres"] > 0 and 0 < summary["dynamic_spheres"] < summary["concrete_spheres"]
+    assert summary["excluded_energy_j"] == 0.0
     params = json.loads((out_dir / "params.json").read_text())
     assert params["parameters"]["channel"]["reach_length_m"] == 0.5
     with h5py.File(out_dir / "series.h5") as series:
         assert series["time_s"][-1] == pytest.approx(summary["simulated_time_s"])
         assert (series["fed_volume_m3"][1:] >= series["fed_volume_m3"][:-1]).all()
-        assert json.loads(series.attrs["parameters"])["run"]["end_time_s"] == 0.08
+        assert json.loads(series.attrs["parameters"])["run"]["end_time_s"] == 0.3
     frames = (out_dir / "gravel.pvd").read_text().count("<DataSet")
     assert frames == len(list(out_dir.glob("gravel_*.vtu"))) >= 2
     with h5py.File(out_dir / "series.h5") as series:
@@ -119,8 +120,8 @@ def test_mpirun_entry_point_runs_on_rank_0_without_listening(tmp_path):
 
 
 @pytest.mark.parametrize("override, words", [
-    ("gravel.feed_rate_m3s=abc", "gravel.feed_rate_m3s=abc: expected a number"),
-    ("gravel.feed_rate_m3s=-1", "feed_rate_m3s must be > 0"),
+    ("sediment.feed_rate_m3s=abc", "sediment.feed_rate_m3s=abc: expected a number"),
+    ("sediment.feed_rate_m3s=-1", "feed_rate_m3s must be > 0"),
     ("gravel.colour=red", "unknown parameter 'gravel.colour'"),
 ])
 def test_bad_parameter_stops_before_writing(tmp_path, override, words):
@@ -136,7 +137,7 @@ def test_paper_case_is_the_full_channel():
     result = subprocess.run(["/usr/bin/python3", "cases/invert_paper.py", "--help"], cwd=REPO,
                             capture_output=True, text=True, check=True)
     for line in ("channel.reach_length_m = 45.0", "run.end_time_s = 25.0", "channel.bed_slope = 0.05",
-                 "flow.discharge_m3s = 0.5", "gravel.feed_rate_m3s = 0.0083", "concrete.sigma_t0_pa = 2700000.0",
+                 "flow.discharge_m3s = 0.5", "sediment.feed_rate_m3s = 0.0083", "concrete.sigma_t0_pa = 2700000.0",
                  "gravel.sizes_m = (0.04, 0.05, 0.075, 0.1, 0.15)", "concrete.sphere_diameter_m = 0.02"):
         assert line in result.stdout
     assert "45 m channel" in result.stdout

@@ -1,0 +1,65 @@
+"""cases/wear_strip.py end to end: its outputs, eq. 1 with nothing excluded, and (slow) the default run
+wearing through three sphere layers at the most-hit place."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+ENV = dict(os.environ, OMP_NUM_THREADS="1")
+
+
+def _run(out_dir, *overrides):
+    args = [a for o in overrides for a in ("--set", o)]
+    done = subprocess.run(["/usr/bin/python3", "cases/wear_strip.py", *args, "--out", str(out_dir)], cwd=REPO,
+                          env=ENV, capture_output=True, text=True, timeout=1800)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return json.loads((out_dir / "summary.json").read_text())
+
+
+def _check_outputs(out_dir, summary):
+    for key in ("sphere_diameter_m", "beta", "c_w_m3_per_j", "booked_energy_j", "excluded_energy_j", "worn_volume_m3",
+                "fractured_volume_m3", "worn_through_spheres", "fractured_spheres", "max_depth_m", "centre_line_depth_m"):
+        assert key in summary, key
+    assert summary["excluded_energy_j"] == 0.0
+    # eq. 1: the volume worn is C_w times the booked energy (round-off), and the booked energy is half
+    # beta times what the contacts lost
+    assert summary["worn_volume_m3"] == pytest.approx(summary["c_w_m3_per_j"] * summary["booked_energy_j"], rel=1e-12)
+    assert summary["booked_energy_j"] == pytest.approx(0.5 * summary["beta"] * summary["lost_energy_j"], rel=1e-12)
+    budget = summary["energy_budget_j"]
+    assert budget["booked_on_concrete_j"] == summary["booked_energy_j"] and "yade_nonviscDamp" in budget
+    with h5py.File(out_dir / "series.h5") as series:
+        assert series["max_depth_m"].attrs["units"] == "m"
+        assert series["time_s"][-1] == pytest.approx(summary["simulated_time_s"])
+        assert series["max_depth_m"][-1] == pytest.approx(summary["max_depth_m"])
+        assert np.all(np.diff(series["max_depth_m"][:]) >= 0)        # the bed only loses volume
+        x_edges, y_edges = series.attrs["map_x_edges_m"], series.attrs["map_y_edges_m"]
+        area = np.outer(np.diff(x_edges), np.diff(y_edges))
+        assert (series["depth_map_m"][-1] * area).sum() == pytest.approx(
+            summary["worn_volume_m3"] + summary["fractured_volume_m3"], rel=1e-9)
+    assert (out_dir / "concrete.pvd").exists() and (out_dir / "gravel.pvd").exists()
+
+
+def test_short_wear_strip_writes_what_it_promises(tmp_path):
+    """A small patch and a short run (the stones land and slide; wear has begun)."""
+    out_dir = tmp_path / "run"
+    summary = _run(out_dir, "strip.length_m=0.3", "strip.width_m=0.2", "strip.layers=4", "run.end_time_s=0.25",
+                   "stream.stone_volume_per_bed_area_m=0.01")
+    _check_outputs(out_dir, summary)
+    assert summary["booked_energy_j"] > 0
+
+
+@pytest.mark.slow
+def test_default_wear_strip_wears_through_three_layers(tmp_path):
+    """The case as users run it, at the paper's C_w, sigma_t0 and beta: at the most-hit place at least
+    three sphere layers are gone (the issue's goal for this case), and spheres also fracture out."""
+    out_dir = tmp_path / "run"
+    summary = _run(out_dir)
+    _check_outputs(out_dir, summary)
+    assert summary["beta"] == 4800.0 and summary["c_w_m3_per_j"] == 1.1e-7 and summary["sigma_t0_pa"] == 2.7e6
+    assert summary["max_layers_worn"] >= 3
+    assert summary["worn_through_spheres"] > 0
