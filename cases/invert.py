@@ -44,7 +44,7 @@ import numpy as np
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
-from coupling.case import FirstRankOnly, parse_case_args, require, write_params
+from coupling.case import FirstRankOnly, parse_case_args, require, require_positive, write_params
 from coupling.progress import ProgressLog
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
@@ -68,31 +68,29 @@ class Channel:
     wall_height_m: float = 0.6           # smooth side walls above the slopes, high enough for bouncing stones
 
     def __post_init__(self):
-        for key in ("reach_length_m", "concrete_depth_m", "bed_slope", "bottom_width_m", "wall_height_m"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "reach_length_m", "concrete_depth_m", "bed_slope", "bottom_width_m", "wall_height_m")
         require(0 < self.side_slope_deg < 90, "side_slope_deg", "must lie in (0, 90)", self.side_slope_deg)
         require(self.side_height_m >= 0, "side_height_m", "must be >= 0", self.side_height_m)
 
 
 @dataclass(frozen=True)
 class Sediment:
-    feed_rate_m3s: float = 0.0083        # solid volume per second (paper)
+    feed_rate_m3_s: float = 0.0083       # solid volume per second (paper)
     feed_interval_s: float = 0.05        # stones are released in batches this often
     feed_zone_length_m: float = 0.3      # batches appear over this length at the upstream end
 
     def __post_init__(self):
-        for key in ("feed_rate_m3s", "feed_interval_s", "feed_zone_length_m"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "feed_rate_m3_s", "feed_interval_s", "feed_zone_length_m")
 
 
 @dataclass(frozen=True)
 class Flow:
-    discharge_m3s: float = 0.5           # paper
+    discharge_m3_s: float = 0.5          # paper
     manning_n: float = 0.014             # finished concrete (assumed); gives the water's velocity
     water_density_kg_m3: float = 1000.0
 
     def __post_init__(self):
-        require(self.discharge_m3s > 0, "discharge_m3s", "must be > 0", self.discharge_m3s)
+        require(self.discharge_m3_s > 0, "discharge_m3_s", "must be > 0", self.discharge_m3_s)
         require(self.manning_n > 0, "manning_n", "must be > 0", self.manning_n)
         require(self.water_density_kg_m3 > 0, "water_density_kg_m3", "must be > 0", self.water_density_kg_m3)
 
@@ -105,8 +103,7 @@ class Run:
     seed: int = 1
 
     def __post_init__(self):
-        for key in ("end_time_s", "output_interval_s", "time_step_safety"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "end_time_s", "output_interval_s", "time_step_safety")
 
 
 @dataclass(frozen=True)
@@ -123,7 +120,7 @@ class InvertCase:
 # ----------------------------------------------------------------------------------------------
 # Derived quantities
 # ----------------------------------------------------------------------------------------------
-def manning_uniform_flow(discharge_m3s, width_m, slope, manning_n):
+def manning_uniform_flow(discharge_m3_s, width_m, slope, manning_n):
     """Depth h and mean velocity V of uniform flow in a wide-ish rectangle (SI Manning):
     Q = (1/n) A R^(2/3) S^(1/2), A = b h, R = b h / (b + 2 h); solved for h by bisection."""
     def discharge(h):
@@ -132,9 +129,9 @@ def manning_uniform_flow(discharge_m3s, width_m, slope, manning_n):
     low, high = 1e-6, 100.0
     for _ in range(200):
         mid = 0.5 * (low + high)
-        low, high = (mid, high) if discharge(mid) < discharge_m3s else (low, mid)
+        low, high = (mid, high) if discharge(mid) < discharge_m3_s else (low, mid)
     depth = 0.5 * (low + high)
-    return depth, discharge_m3s / (width_m * depth)
+    return depth, discharge_m3_s / (width_m * depth)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -154,7 +151,7 @@ def build_scene(p, rng):
     for side in (-1.0, 1.0):     # smooth walls above the slopes; they meet stones only (mask)
         O.bodies.append(utils.wall(side * half_width, axis=1, sense=-int(side), material=gravel_id,
                                    mask=materials.STONE_BIT))
-    total_mass = p.sediment.feed_rate_m3s * p.run.end_time_s * p.gravel.density_kg_m3
+    total_mass = p.sediment.feed_rate_m3_s * p.run.end_time_s * p.gravel.density_kg_m3
     plan = gravel_lib.plan_gravel(total_mass, p.gravel.sizes_m, p.gravel.mass_fractions, p.gravel.density_kg_m3, rng)
     engine = invert_scene.abrasion_engine(invert, p, gravel_id,
                                           invert_scene.time_steps_s(plan, p.gravel, p.concrete, p.run.time_step_safety))
@@ -164,16 +161,16 @@ def build_scene(p, rng):
 class Feeder:
     """Releases the planned stones at the upstream end, batch by batch, at the volume rate."""
 
-    def __init__(self, p, plan, material_id, entry_velocity_ms, rng):
+    def __init__(self, p, plan, material_id, entry_velocity_m_s, rng):
         self.plan, self.material_id, self.rng = plan, material_id, rng
         self.interval_s = p.sediment.feed_interval_s
-        self.batch_volume_m3 = p.sediment.feed_rate_m3s * self.interval_s
+        self.batch_volume_m3 = p.sediment.feed_rate_m3_s * self.interval_s
         self.volume_m3 = plan.mass_kg / p.gravel.density_kg_m3
         # Stones appear over the flat bottom's width, each just above it, as if carried in along the bed.
         self.half_bottom_m = 0.5 * p.channel.bottom_width_m
         self.feed_zone_length_m = p.sediment.feed_zone_length_m
         self.bounding_radius_m = gravel_lib.bounding_radius_m(plan)
-        self.velocity = (entry_velocity_ms, 0.0, 0.0)
+        self.velocity = (entry_velocity_m_s, 0.0, 0.0)
         self.next_stone = 0
         self.next_time_s = 0.0
         self.fed_volume_m3 = 0.0
@@ -231,7 +228,7 @@ def remove_passed_gravel(clump_ids, reach_length_m, density_kg_m3):
 def main(argv, defaults=InvertCase(), case_name="invert", default_out="runs/invert", description=__doc__):
     p, out_dir = parse_case_args(defaults, argv, description, default_out=default_out)
     rng = np.random.default_rng(p.run.seed)
-    depth_m, velocity_m_s = manning_uniform_flow(p.flow.discharge_m3s, p.channel.bottom_width_m,
+    depth_m, velocity_m_s = manning_uniform_flow(p.flow.discharge_m3_s, p.channel.bottom_width_m,
                                                  p.channel.bed_slope, p.flow.manning_n)
     wall_start = time.perf_counter()
     engine, plan, gravel_id, half_width, gravity = build_scene(p, rng)

@@ -36,10 +36,10 @@ from dataclasses import dataclass, field
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
-from coupling.case import parse_case_args, require, write_params
+from coupling.case import parse_case_args, require, require_positive, write_params
 from yade_scripts import abrasion, gravel, materials
 from yade_scripts.invert_builder import InvertSection, build_invert
-from yade_scripts.invert_scene import GRAVITY_M_S2
+from fluid.constants import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)
@@ -52,8 +52,7 @@ class Invert:
     friction_angle_deg: float = 35.0
 
     def __post_init__(self):
-        for key in ("length_m", "width_m", "depth_m", "sphere_radius_m", "young_pa"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "length_m", "width_m", "depth_m", "sphere_radius_m", "young_pa")
 
 
 @dataclass(frozen=True)
@@ -66,8 +65,7 @@ class Gravel:
     density_kg_m3: float = 2650.0
 
     def __post_init__(self):
-        for key in ("size_m", "young_pa", "density_kg_m3"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "size_m", "young_pa", "density_kg_m3")
         require(self.per_side >= 1, "per_side", "must be >= 1", self.per_side)
         require(0 < self.restitution <= 1, "restitution", "must lie in (0, 1]", self.restitution)
 
@@ -79,8 +77,7 @@ class Abrasion:
     acceleration_beta: float = 4800.0           # paper
 
     def __post_init__(self):
-        for key in ("abrasion_coeff_m3_per_j", "tensile_strength0_pa", "acceleration_beta"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "abrasion_coeff_m3_per_j", "tensile_strength0_pa", "acceleration_beta")
 
 
 @dataclass(frozen=True)

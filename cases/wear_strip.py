@@ -21,7 +21,7 @@ Run (about 5 minutes on one core of this 2-core machine):
     yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/wear_strip.py --help            (every parameter and its default)
 Output in DIR: params.json; series.h5 (time series with units: maximum and centre-line depth, worn and
-fractured volume, the plan-view depth map on map_cell_m cells); gravel.pvd and concrete.pvd
+fractured volume, the plan-view depth map on map_cell_m cells and the depth along the centre line); gravel.pvd and concrete.pvd
 (ParaView: Point Gaussian scaled by radius_m; the concrete carries gamma_f); summary.json.
 """
 from yade_scripts.launcher import leave_yade_launcher
@@ -38,7 +38,7 @@ import numpy as np
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O
 
-from coupling.case import parse_case_args, require, write_params
+from coupling.case import parse_case_args, require, require_positive, write_params
 from coupling.progress import ProgressLog
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
@@ -59,8 +59,7 @@ class Strip:
     bed_slope: float = 1.0 / 20.0        # paper
 
     def __post_init__(self):
-        for key in ("length_m", "width_m", "bed_slope"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "length_m", "width_m", "bed_slope")
         require(self.layers >= 2, "layers", "must be >= 2", self.layers)
 
 
@@ -71,8 +70,7 @@ class Stream:
     water_density_kg_m3: float = 1000.0
 
     def __post_init__(self):
-        for key in ("stone_volume_per_bed_area_m", "water_velocity_m_s", "water_density_kg_m3"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "stone_volume_per_bed_area_m", "water_velocity_m_s", "water_density_kg_m3")
 
 
 @dataclass(frozen=True)
@@ -83,8 +81,7 @@ class Run:
     seed: int = 1
 
     def __post_init__(self):
-        for key in ("end_time_s", "output_interval_s", "time_step_safety"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "end_time_s", "output_interval_s", "time_step_safety")
 
 
 @dataclass(frozen=True)
@@ -177,7 +174,7 @@ def main(argv):
     series = TimeSeriesFile(out_dir / "series.h5", parameters=asdict(p), units={
         "time_s": "s", "max_depth_m": "m", "centre_line_depth_m": "m", "max_layers_worn": "-",
         "worn_volume_m3": "m3", "fractured_volume_m3": "m3", "booked_energy_j": "J",
-        "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m"},
+        "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m", "centre_line_depth_profile_m": "m"},
         attributes={"map_x_edges_m": x_edges, "map_y_edges_m": y_edges})
     gravel_frames, concrete_frames = VtuSeries(out_dir, "gravel"), VtuSeries(out_dir, "concrete")
     progress = ProgressLog(p.run.end_time_s)
@@ -190,7 +187,7 @@ def main(argv):
                       max_layers_worn=layers, worn_volume_m3=s["worn_volume_m3"],
                       fractured_volume_m3=s["fractured_volume_m3"], booked_energy_j=s["booked_energy_j"],
                       worn_through_spheres=s["worn_through_spheres"], fractured_spheres=s["fractured_spheres"],
-                      depth_map_m=depth)
+                      depth_map_m=depth, centre_line_depth_profile_m=depth[:, centre_row])
         gravel_frames.write(O.time, *stone_frame(stones))
         concrete_frames.write(O.time, *concrete_frame(engine))
         progress.report(O.time, force=O.iter == 0, max_depth=f"{1e3 * depth.max():.1f} mm",
@@ -232,6 +229,7 @@ def main(argv):
         "worn_through_spheres": s["worn_through_spheres"], "fractured_spheres": s["fractured_spheres"],
         "fragments_carried_off": fragments.carried_off, "bonds_broken_by_load": s["bonds_broken_by_load"],
         "max_depth_m": float(depth.max()), "centre_line_depth_m": float(depth[:, centre_row].mean()),
+        "centre_line_depth_profile_m": depth[:, centre_row].tolist(),
         "max_layers_worn": int(invert_scene.lattice_columns_worn(engine).max()),
         "energy_budget_j": invert_scene.energy_budget_j(engine),
     }

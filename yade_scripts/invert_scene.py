@@ -17,12 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coupling.case import require
+from coupling.case import require, require_positive
+from fluid.constants import GRAVITY_M_S2
 from yade import O
 from yade_scripts import abrasion, materials
 from yade_scripts.invert_builder import DEFAULT_DYNAMIC_LAYERS, DEFAULT_INERTIA_FACTOR, build_invert
-
-GRAVITY_M_S2 = 9.81
 
 
 @dataclass(frozen=True)
@@ -38,8 +37,7 @@ class Concrete:
     lattice_damping: float = materials.DEFAULT_CONCRETE_DAMPING
 
     def __post_init__(self):
-        for key in ("sphere_diameter_m", "density_kg_m3", "young_pa", "sigma_t0_pa"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "sphere_diameter_m", "density_kg_m3", "young_pa", "sigma_t0_pa")
         require(0 < self.poisson < 0.5, "poisson", "must lie in (0, 0.5)", self.poisson)
         require(0 <= self.friction_angle_deg < 90, "friction_angle_deg", "must lie in [0, 90)", self.friction_angle_deg)
         require(self.inertia_factor >= 1, "inertia_factor", "must be >= 1", self.inertia_factor)
@@ -63,8 +61,7 @@ class Gravel:
         require(all(s > 0 for s in self.sizes_m), "sizes_m", "must be > 0", self.sizes_m)
         require(all(f >= 0 for f in self.mass_fractions) and math.isclose(sum(self.mass_fractions), 1, rel_tol=1e-6),
                 "mass_fractions", "must be >= 0 and sum to 1", self.mass_fractions)
-        for key in ("density_kg_m3", "young_pa"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "density_kg_m3", "young_pa")
         require(0 < self.restitution <= 1, "restitution", "must lie in (0, 1]", self.restitution)
         require(0 <= self.friction_angle_deg < 90, "friction_angle_deg", "must lie in [0, 90)", self.friction_angle_deg)
         require(0 < self.poisson < 0.5, "poisson", "must lie in (0, 0.5)", self.poisson)
@@ -77,8 +74,7 @@ class Abrasion:
     map_cell_m: float = 0.02             # plan-view cell of the abrasion-depth map
 
     def __post_init__(self):
-        for key in ("c_w_m3_per_j", "beta", "map_cell_m"):
-            require(getattr(self, key) > 0, key, "must be > 0", getattr(self, key))
+        require_positive(self, "c_w_m3_per_j", "beta", "map_cell_m")
 
 
 def gravity_in_channel_frame(bed_slope):

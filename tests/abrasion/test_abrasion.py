@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import scenes
+from fluid.constants import GRAVITY_M_S2
 from yade import O, utils
 from yade.minieigenHP import Matrix3, Vector3
 from yade_scripts import abrasion, gravel, materials
@@ -110,7 +111,7 @@ def test_production_settings_wear_through_two_layers_and_keep_eq_1():
     equals C_w times the booked energy the definition gives (evaluated on every contact, every
     step): nothing is dropped at a cap.  Tolerance 1e-9 relative: the same dE summed in another
     order, and the surplus passed on exactly."""
-    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
     eng = scenes.engine(inv, gravel_id, scenes.PAPER)
     ref = scenes.BruteForce(inv, scenes.PAPER.acceleration_beta)
     _stream(eng, gravel_id, ref, n_stones=12, x0_m=0.06, speed_m_s=2.0)
@@ -155,7 +156,7 @@ def test_worn_sphere_passes_its_surplus_to_the_sphere_beneath():
     """A stone dropped on a top sphere at a beta that wears it through in the impact: the sphere
     leaves the scene, its surplus goes to the sphere below (the direction the stone pressed), which
     is exposed: dynamic, bonded, and worn or weakened in its turn."""
-    inv, gravel_id = scenes.slab(nx=6, ny=6, layers=5, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=6, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
     removed = []
     eng = scenes.engine(inv, gravel_id, scenes.PAPER, on_removed=lambda spheres, fate: removed.extend(spheres))
     k = scenes.top_sphere_near(inv, 0.06, 0.0)
@@ -177,7 +178,7 @@ def test_production_stream_fractures_weakened_spheres_into_true_mass_fragments()
     law, against the strengths the engine lowered); a sphere with no bond left becomes a free
     fragment: a new body of the concrete's true mass with the stone law, and the DEM step drops to
     the one stable for it.  Every released fragment keeps finite, bounded energy (no blow-up)."""
-    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
     eng = scenes.engine(inv, gravel_id, scenes.PAPER)
     dt, dt_fragments = eng.time_steps_s
     _stream(eng, gravel_id, None, n_stones=12, x0_m=0.06, speed_m_s=2.0)
@@ -221,7 +222,7 @@ def test_static_heap_stops_booking_once_it_rests():
     falls below 1e-3 of that of the same stones moving at 1 m/s.  Measured: the landing books
     6e-3 J/step over its first 2000 steps, the heap at rest |1e-10| J/step (of both signs: the
     lattice's residual ringing), the moving stones 0.31 J/step."""
-    inv, gravel_id = scenes.slab(nx=12, ny=10, layers=3, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=12, ny=10, layers=3, gravity_m_s2=GRAVITY_M_S2)
     rng = np.random.default_rng(3)
     plan = gravel.plan_gravel(0.6, (0.05,), (1.0,), scenes.GRAVEL.density_kg_m3, rng, shape_names=("flat",))
     plan = dataclasses.replace(plan, orientation_wxyz=np.tile([1.0, 0.0, 0.0, 0.0], (len(plan.mass_kg), 1)))
@@ -251,7 +252,7 @@ def test_sum_de_matches_yade_tracked_dissipation():
     dE equals YADE's own plastDissip + elastPotential."""
     gravel = materials.ContactMaterial(young_pa=1e8, poisson=0.25, friction_angle_rad=math.radians(30),
                                        density_kg_m3=2650.0, restitution=1.0)
-    inv, gravel_id = scenes.slab(nx=8, ny=4, layers=1, rigid=True, gravity_m_s2=9.81, gravel=gravel)
+    inv, gravel_id = scenes.slab(nx=8, ny=4, layers=1, rigid=True, gravity_m_s2=GRAVITY_M_S2, gravel=gravel)
     for x, vx in ((0.02, 1.0), (0.10, -0.8)):
         # resting on the two middle concrete rows (y = -0.01, 0.01: centre distance 0.025 m)
         s = scenes.stone((x, 0.0, -scenes.R_C + math.sqrt(0.025**2 - 0.01**2) + 1e-5), 0.015, gravel_id, (vx, 0.0, 0.0))
@@ -293,7 +294,7 @@ def test_save_and_load_continue(tmp_path):
     collider's lists in another order (its first sort on load), so later force sums differ by
     round-off (8e-22 m/s on concrete velocities of 1e-6 m/s after 400 steps).  Integer and boolean
     state must agree exactly, energies and velocities to 1e-12 relative."""
-    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
     eng = scenes.engine(inv, gravel_id, scenes.PAPER)
     s = scenes.stone((0.06, 0.0, 0.024), 0.02, gravel_id, (1.2, 0.0, -2.0))
     scenes.run(eng, 337)
@@ -318,7 +319,7 @@ def test_save_and_load_continue(tmp_path):
 
 
 def test_depth_grid_sums_to_the_abraded_volume():
-    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
     eng = scenes.engine(inv, gravel_id, scenes.PAPER)
     _stream(eng, gravel_id, None, n_stones=4, x0_m=0.06, speed_m_s=2.0)
     x_edges = np.linspace(0.0, 0.2, 9)
@@ -345,7 +346,7 @@ def test_contact_made_real_again_is_read_afresh():
     Interaction real again with a new phys and geom, which the engine must fetch instead of reusing
     the wrappers it cached (keyed on iterMadeReal).  The booked energy must equal the definition
     evaluated on every contact (the same formula: round-off)."""
-    inv, gravel_id = scenes.slab(nx=4, ny=4, layers=2, rigid=True, gravity_m_s2=9.81)
+    inv, gravel_id = scenes.slab(nx=4, ny=4, layers=2, rigid=True, gravity_m_s2=GRAVITY_M_S2)
     r_g = 0.015
     z_touch = -scenes.R_C + math.sqrt((scenes.R_C + r_g) ** 2 - 2 * scenes.R_C**2)
     pocket = inv.centres_m[scenes.top_sphere_near(inv, 0.03, 0.0)] + (0.01, 0.01, 0.0)
@@ -381,3 +382,20 @@ def test_dashpot_of_a_stone_on_the_invert_is_sized_on_the_stone():
     phys = O.interactions[int(inv.ids[k]), s].phys
     zeta = float(materials.damping_ratio_from_restitution(scenes.GRAVEL.restitution))
     assert phys.cn == pytest.approx(zeta * 2 * math.sqrt(O.bodies[s].state.mass * phys.kn), rel=1e-12)
+
+
+def test_spheres_that_leave_the_invert_leave_the_fluids_solid():
+    """on_removed reaches the fluid's StaticSolid: after wear and fracture, the solid the grid holds is
+    that of a StaticSolid built from the spheres still in the invert (to round-off)."""
+    from coupling.exchange import StaticSolid
+    from fluid.grid import MacGrid
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
+    grid = MacGrid(origin_m=(-0.02, -0.08, -0.12), spacing_m=(0.005, 0.005, 0.005), shape=(48, 32, 30))
+    solid = StaticSolid(grid, inv.centres_m, np.full(len(inv.ids), inv.radius_m))
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER, on_removed=lambda spheres, fate: solid.remove(spheres))
+    _stream(eng, gravel_id, None, n_stones=4, x0_m=0.06, speed_m_s=2.0)
+    gone = eng.fate != abrasion.IN_PLACE
+    assert gone.sum() > 0 and np.array_equal(~solid.active, gone)
+    rebuilt = StaticSolid(grid, inv.centres_m[~gone], np.full(int((~gone).sum()), inv.radius_m))
+    np.testing.assert_allclose(solid.volume_field_m3, rebuilt.volume_field_m3, rtol=0,
+                               atol=1e-12 * rebuilt.volume_field_m3.max())

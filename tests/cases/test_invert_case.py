@@ -120,8 +120,8 @@ def test_mpirun_entry_point_runs_on_rank_0_without_listening(tmp_path):
 
 
 @pytest.mark.parametrize("override, words", [
-    ("sediment.feed_rate_m3s=abc", "sediment.feed_rate_m3s=abc: expected a number"),
-    ("sediment.feed_rate_m3s=-1", "feed_rate_m3s must be > 0"),
+    ("sediment.feed_rate_m3_s=abc", "sediment.feed_rate_m3_s=abc: expected a number"),
+    ("sediment.feed_rate_m3_s=-1", "feed_rate_m3_s must be > 0"),
     ("gravel.colour=red", "unknown parameter 'gravel.colour'"),
 ])
 def test_bad_parameter_stops_before_writing(tmp_path, override, words):
@@ -137,7 +137,7 @@ def test_paper_case_is_the_full_channel():
     result = subprocess.run(["/usr/bin/python3", "cases/invert_paper.py", "--help"], cwd=REPO,
                             capture_output=True, text=True, check=True)
     for line in ("channel.reach_length_m = 45.0", "run.end_time_s = 25.0", "channel.bed_slope = 0.05",
-                 "flow.discharge_m3s = 0.5", "sediment.feed_rate_m3s = 0.0083", "concrete.sigma_t0_pa = 2700000.0",
+                 "flow.discharge_m3_s = 0.5", "sediment.feed_rate_m3_s = 0.0083", "concrete.sigma_t0_pa = 2700000.0",
                  "gravel.sizes_m = (0.04, 0.05, 0.075, 0.1, 0.15)", "concrete.sphere_diameter_m = 0.02"):
         assert line in result.stdout
     assert "45 m channel" in result.stdout

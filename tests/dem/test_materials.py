@@ -6,6 +6,7 @@ import pytest
 
 from yade_scripts import gravel, invert_builder, materials
 from yade import O, utils
+from fluid.constants import GRAVITY_M_S2
 
 GRAVEL = materials.ContactMaterial(young_pa=1e9, poisson=0.3, friction_angle_rad=math.radians(35),
                                    density_kg_m3=2650.0, restitution=0.5)
@@ -145,7 +146,7 @@ def test_restitution_clump_end_on_fixed_concrete():
 
 def bonded_block(safety, inertia_factor):
     cm = materials.add_concrete_material(CONCRETE)
-    materials.assemble_engines((0, 0, -9.81), concrete_damping=0.0)     # undamped: the harder stability test
+    materials.assemble_engines((0, 0, -GRAVITY_M_S2), concrete_damping=0.0)     # undamped: the harder stability test
     section = invert_builder.InvertSection(bottom_width_m=0.12, depth_m=0.08, reach_length_m=0.12)
     inv = invert_builder.build_invert(section, 0.01, cm, 2.7e6, CONCRETE.friction_angle_rad,
                                       inertia_factor=inertia_factor, dynamic_layers=3)
@@ -169,7 +170,7 @@ def rest_speed_bound_m_s(inertia_factor=1.0):
     is held off) while the mass is f m: the bound becomes g sqrt(14 N_col m / (f k))."""
     m = CONCRETE.density_kg_m3 * 4 / 3 * math.pi * 0.01 ** 3
     k = CONCRETE.young_pa * 0.01
-    return 9.81 * math.sqrt(14 * 36 * m / (inertia_factor * k))
+    return GRAVITY_M_S2 * math.sqrt(14 * 36 * m / (inertia_factor * k))
 
 
 @pytest.mark.parametrize("inertia_factor", [1.0, invert_builder.DEFAULT_INERTIA_FACTOR])
@@ -212,7 +213,7 @@ def test_time_step_takes_each_body_with_the_stiffest_spring_it_meets():
 def test_engines_in_order_with_a_hook_and_tilted_gravity():
     from yade.wrapper import PyRunner
     slope = math.atan(1 / 20)
-    g = 9.81 * np.array([math.sin(slope), 0.0, -math.cos(slope)])
+    g = GRAVITY_M_S2 * np.array([math.sin(slope), 0.0, -math.cos(slope)])
     labels = materials.assemble_engines(g, hooks_before_newton=[PyRunner(command="pass", label="abrasion")])
     assert labels == ["force_resetter", "collider", "interaction_loop", "abrasion", "newton"]
     assert O.engines[-1].damping == materials.DEFAULT_CONCRETE_DAMPING
@@ -224,4 +225,4 @@ def test_engines_in_order_with_a_hook_and_tilted_gravity():
         O.step()
     assert np.allclose(np.array(list(O.bodies[s].state.vel)), g * 100 * O.dt, rtol=1e-10)
     with pytest.raises(ValueError, match="gravity_m_s2"):
-        materials.assemble_engines((0, 9.81))
+        materials.assemble_engines((0, GRAVITY_M_S2))
