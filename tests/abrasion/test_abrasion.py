@@ -386,11 +386,22 @@ def test_dashpot_of_a_stone_on_the_invert_is_sized_on_the_stone():
 
 def test_spheres_that_leave_the_invert_leave_the_fluids_solid():
     """on_removed reaches the fluid's StaticSolid: after wear and fracture, the solid the grid holds is
-    that of a StaticSolid built from the spheres still in the invert (to round-off)."""
-    from coupling.exchange import StaticSolid
-    from fluid.grid import MacGrid
+    that of a StaticSolid built from the spheres still in the invert (to round-off).  numba runs one
+    thread here: its parallel kernels on two threads, then a YADE step on one, crashed YADE's step
+    (segmentation fault, measured; docs/yade.md)."""
+    import numba
+    from coupling.exchange import ExchangeGrid, StaticSolid
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        _leave_the_fluids_solid(ExchangeGrid, StaticSolid)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def _leave_the_fluids_solid(ExchangeGrid, StaticSolid):
     inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
-    grid = MacGrid(origin_m=(-0.02, -0.08, -0.12), spacing_m=(0.005, 0.005, 0.005), shape=(48, 32, 30))
+    grid = ExchangeGrid((-0.02, -0.08, -0.12), (0.005, 0.005, 0.005), (48, 32, 30))
     solid = StaticSolid(grid, inv.centres_m, np.full(len(inv.ids), inv.radius_m))
     eng = scenes.engine(inv, gravel_id, scenes.PAPER, on_removed=lambda spheres, fate: solid.remove(spheres))
     _stream(eng, gravel_id, None, n_stones=4, x0_m=0.06, speed_m_s=2.0)
