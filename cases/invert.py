@@ -96,17 +96,6 @@ class Flow:
 
 
 @dataclass(frozen=True)
-class Run:
-    end_time_s: float = 1.0
-    output_interval_s: float = 0.05
-    time_step_safety: float = materials.DEFAULT_TIME_STEP_SAFETY
-    seed: int = 1
-
-    def __post_init__(self):
-        require_positive(self, "end_time_s", "output_interval_s", "time_step_safety")
-
-
-@dataclass(frozen=True)
 class InvertCase:
     channel: Channel = field(default_factory=Channel)
     concrete: invert_scene.Concrete = field(default_factory=invert_scene.Concrete)
@@ -114,7 +103,7 @@ class InvertCase:
     sediment: Sediment = field(default_factory=Sediment)
     flow: Flow = field(default_factory=Flow)
     abrasion: invert_scene.Abrasion = field(default_factory=invert_scene.Abrasion)
-    run: Run = field(default_factory=Run)
+    run: invert_scene.Run = field(default_factory=invert_scene.Run)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -74,24 +74,13 @@ class Stream:
 
 
 @dataclass(frozen=True)
-class Run:
-    end_time_s: float = 1.0
-    output_interval_s: float = 0.05
-    time_step_safety: float = materials.DEFAULT_TIME_STEP_SAFETY
-    seed: int = 1
-
-    def __post_init__(self):
-        require_positive(self, "end_time_s", "output_interval_s", "time_step_safety")
-
-
-@dataclass(frozen=True)
 class WearStripCase:
     strip: Strip = field(default_factory=Strip)
     concrete: invert_scene.Concrete = field(default_factory=invert_scene.Concrete)
     gravel: invert_scene.Gravel = field(default_factory=invert_scene.Gravel)
     stream: Stream = field(default_factory=Stream)
     abrasion: invert_scene.Abrasion = field(default_factory=invert_scene.Abrasion)
-    run: Run = field(default_factory=Run)
+    run: invert_scene.Run = field(default_factory=invert_scene.Run)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -43,8 +43,8 @@ contacts, U = 1/2 kn un^2 + 1/2 |Fs|^2 / ks (the two are equal once its contacts
 Strength and fracture (eqs. 2-4).  The limits of a sphere's bonds are rewritten whenever its
 gamma_f has moved by more than `strength_update_tol` since they were last set, so a limit is
 never more than tol sigma_t0 A too high.  YADE's law breaks a bond whose force passes its
-limit.  The bonds of the spheres touched this step and of their neighbours are checked every
-step, all bonds every `full_bond_check_period_steps`; a sphere that has lost all its bonds is a
+limit.  The bonds of the spheres touched and of their neighbours are checked every
+`bond_check_period_steps`, all bonds every `full_bond_check_period_steps`; a sphere that has lost all its bonds is a
 free fragment (invert_builder.release_fragment: true mass, the stone contact law, carried off)
 and its volume not yet worn, V - C_w E, counts as abraded by fracture.
 
@@ -89,6 +89,7 @@ class AbrasionParams:
     abrasion_coeff_m3_per_j: float = 1.1e-7
     tensile_strength0_pa: float = 2.7e6
     acceleration_beta: float = 4800.0
+    bond_check_period_steps: int = 10
     full_bond_check_period_steps: int = 100
     strength_update_tol: float = 1e-3
 
@@ -97,9 +98,10 @@ class AbrasionParams:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"AbrasionParams.{name} must be a positive finite number, got {value!r}")
-        period = self.full_bond_check_period_steps
-        if not (isinstance(period, int) and period >= 1):
-            raise ValueError(f"AbrasionParams.full_bond_check_period_steps must be an integer >= 1, got {period!r}")
+        for name in ("bond_check_period_steps", "full_bond_check_period_steps"):
+            period = getattr(self, name)
+            if not (isinstance(period, int) and period >= 1):
+                raise ValueError(f"AbrasionParams.{name} must be an integer >= 1, got {period!r}")
         if not (isinstance(self.strength_update_tol, float) and 0.0 < self.strength_update_tol < 1.0):
             raise ValueError(f"AbrasionParams.strength_update_tol must be in (0, 1), got {self.strength_update_tol!r}")
 
@@ -147,10 +149,18 @@ class AbrasionEngine:
         self._collider = next((e for e in omega.engines if e.__class__.__name__ == "InsertionSortCollider"), None)
         self._collider_actions = -1
         self._n_bodies_seen = -1
-        self._contacts = {}                 # key -> [born, (phys, geom, I), dv_prev row or None, (kn, ks)]
-        self._rows = []                     # (key, I, k, mover id) of every listed contact
+        self._row_keys = []                 # the listed contacts: keys, interactions, and per row
+        self._row_inters = []               # (aligned numpy arrays) the iteration each was last made
+        self._row_wrap = []                 # real, v_{n-1/2} if it was real at the last step, kn and ks
+        self._row_born = np.zeros(0, dtype=np.int64)
+        self._row_dv = np.zeros((0, 3))
+        self._row_dv_ok = np.zeros(0, dtype=bool)
+        self._row_k = np.zeros((0, 2))
+        self._row_sphere = np.zeros(0, dtype=np.int64)
+        self._row_mover = np.zeros(0, dtype=np.int64)
         self._contacts_dirty = True
         self._touched = np.zeros(0, dtype=np.int64)
+        self._near_touched = np.zeros(0, dtype=np.int64)   # spheres touched since the last near-bond check
         self._steps = 0
         self._sync_time_step()
 
@@ -178,9 +188,13 @@ class AbrasionEngine:
         self._touched = touched
         worn, recipients = self._wear_through(changed, rows, de, movers)
         self._steps += 1
-        full = self._steps % self.params.full_bond_check_period_steps == 0
-        check = np.flatnonzero(self.invert.present) if full else self._near(touched)
-        self.invert.check_bonds(self.invert.bonds_of(check))
+        if self._steps % self.params.full_bond_check_period_steps == 0:
+            self.invert.check_bonds(self.invert.bonds_of(np.flatnonzero(self.invert.present)))
+        else:
+            self._near_touched = np.union1d(self._near_touched, touched)
+            if self._steps % self.params.bond_check_period_steps == 0:
+                self.invert.check_bonds(self.invert.bonds_of(self._near(self._near_touched)))
+                self._near_touched = touched
         fragments = self._release_fragments()
         if worn.size or fragments.size:
             _, new_bonds = self.invert.update_exposure()
@@ -192,7 +206,7 @@ class AbrasionEngine:
         """The spheres and their present face neighbours."""
         if spheres.size == 0:
             return spheres
-        return np.unique(np.concatenate([spheres] + [self.invert.neighbours(k) for k in spheres.tolist()]))
+        return np.union1d(spheres, self.invert.neighbours_of(spheres))
 
     # ---------- moving contacts ----------
     def _rebuild_contacts(self):
@@ -225,10 +239,17 @@ class AbrasionEngine:
                     continue
                 seen.add(key)
                 rows.append((key, I, int(k), m))
-        self._contacts = {key: self._contacts.get(key, [-2, None, None, None]) for key, _, _, _ in rows}
-        self._rows = rows
+        old_row = {key: r for r, key in enumerate(self._row_keys)}
+        keep = np.array([old_row.get(key, -1) for key, _, _, _ in rows], dtype=np.int64)
+        kept = keep >= 0
+        n = len(rows)
+        born, dv, dv_ok, stiff = np.full(n, -2, dtype=np.int64), np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros((n, 2))
+        born[kept], dv[kept], dv_ok[kept], stiff[kept] = (self._row_born[keep[kept]], self._row_dv[keep[kept]],
+                                                          self._row_dv_ok[keep[kept]], self._row_k[keep[kept]])
+        self._row_wrap = [self._row_wrap[o] if o >= 0 else None for o in keep.tolist()]
+        self._row_born, self._row_dv, self._row_dv_ok, self._row_k = born, dv, dv_ok, stiff
+        self._row_keys = [key for key, _, _, _ in rows]
         self._row_inters = [I for _, I, _, _ in rows]
-        self._row_state = [self._contacts[key] for key, _, _, _ in rows]
         self._row_sphere = np.array([k for _, _, k, _ in rows], dtype=np.int64)
         self._row_mover = np.array([m for _, _, _, m in rows], dtype=np.int64)
         self._contacts_dirty = False
@@ -243,34 +264,34 @@ class AbrasionEngine:
             return empty, np.zeros(0), np.zeros(0), empty
         made = np.fromiter((I.iterMadeReal for I in inters), dtype=np.int64, count=n)
         real = np.flatnonzero(made >= 0)
-        state = self._row_state
-        bodies = self._O.bodies
-        for r in real.tolist():
-            st = state[r]
-            if st[0] != made[r]:          # made real (again) since last seen: new phys and geom
+        self._row_dv_ok[made < 0] = False        # not touching: no v_{n-1/2} for its next contact
+        fresh = real[made[real] != self._row_born[real]]
+        if fresh.size:                             # made real (again) since last seen: new phys and geom
+            bodies = self._O.bodies
+            for r in fresh.tolist():
                 I = inters[r]
                 phys = I.phys
                 if phys.__class__ is FrictViscoPhys:
                     size_dashpot_on_moving_mass(phys, bodies[int(self._row_mover[r])].state.mass)
-                st[0], st[1], st[2], st[3] = made[r], (phys, I.geom, I), None, (phys.kn, phys.ks)
-        for st in (state[r] for r in np.flatnonzero(made < 0).tolist()):
-            st[2] = None                  # not touching: no v_{n-1/2} for the next contact
+                self._row_wrap[r] = (phys, I.geom, I)
+                self._row_k[r] = (phys.kn, phys.ks)
+            self._row_born[fresh] = made[fresh]
+            self._row_dv_ok[fresh] = False
         m = real.size
         if m == 0:
             return empty, np.zeros(0), np.zeros(0), empty
-        wraps = [state[r][1] for r in real.tolist()]
+        wrap = self._row_wrap
         now = np.fromiter(itertools.chain.from_iterable(
             (p.normalForce + p.shearForce).__getinitargs__() + g.incidentVel(I, False).__getinitargs__()
-            + (g.penetrationDepth, p.shearForce.squaredNorm()) for p, g, I in wraps),
+            + (g.penetrationDepth, p.shearForce.squaredNorm()) for p, g, I in (wrap[r] for r in real.tolist())),
             dtype=float, count=8 * m).reshape(m, 8)
         force, dv_now = now[:, :3], now[:, 3:6]
-        dv_prev = np.array([dv if dv is not None else dv_now[j]
-                            for j, dv in enumerate(state[r][2] for r in real.tolist())]).reshape(m, 3)
+        dv_prev = np.where(self._row_dv_ok[real, None], self._row_dv[real], dv_now)
         de = -0.5 * dt_s * np.einsum("ij,ij->i", force, dv_prev + dv_now)
-        stiffness = np.array([state[r][3] for r in real.tolist()]).reshape(m, 2)
-        stored = 0.5 * stiffness[:, 0] * np.maximum(now[:, 6], 0.0) ** 2 + 0.5 * now[:, 7] / stiffness[:, 1]
-        for j, r in enumerate(real.tolist()):
-            state[r][2] = dv_now[j]
+        stiff = self._row_k[real]
+        stored = 0.5 * stiff[:, 0] * np.maximum(now[:, 6], 0.0) ** 2 + 0.5 * now[:, 7] / stiff[:, 1]
+        self._row_dv[real] = dv_now
+        self._row_dv_ok[real] = True
         return real, de, stored, self._row_mover[real]
 
     # ---------- wear-through ----------
@@ -451,8 +472,7 @@ class AbrasionEngine:
     def state_dict(self):
         """Everything needed to continue bitwise identically, as numpy arrays (the invert's too)."""
         inv = self.invert
-        keys = [key for key, _, _, _ in self._rows]
-        live = [(key, self._contacts[key]) for key in keys if self._contacts[key][2] is not None]
+        live = np.flatnonzero(self._row_dv_ok)
         return dict(
             params=np.array(json.dumps(dataclasses.asdict(self.params))),
             fragment_material_id=np.array(self.fragment_material_id),
@@ -465,9 +485,8 @@ class AbrasionEngine:
             counters=np.array([self._steps, self._collider_actions], dtype=np.int64),
             stored_j=self._stored_j, touched=self._touched,
             lost_energy_j=np.array(self.lost_energy_j),
-            live_keys=np.array([key for key, _ in live], dtype=np.int64).reshape(-1, 2),
-            live_born=np.array([st[0] for _, st in live], dtype=np.int64),
-            live_dv=np.array([st[2] for _, st in live], dtype=float).reshape(-1, 3))
+            live_keys=np.array([self._row_keys[r] for r in live.tolist()], dtype=np.int64).reshape(-1, 2),
+            live_born=self._row_born[live], live_dv=self._row_dv[live])
 
     def load_state_dict(self, state):
         for name in ("booked_energy_j", "fate", "energy_at_fracture_j", "gamma_applied", "fragment_alive",
@@ -477,14 +496,16 @@ class AbrasionEngine:
         self._touched = np.array(state["touched"], dtype=np.int64)
         self._steps, self._collider_actions = (int(v) for v in state["counters"])
         self.lost_energy_j = float(state["lost_energy_j"])
-        self._contacts = {}
         self._n_bodies_seen = -1
         self._rebuild_contacts()
+        row_of = {key: r for r, key in enumerate(self._row_keys)}
         for key, born, dv in zip(map(tuple, state["live_keys"].tolist()), state["live_born"].tolist(), state["live_dv"]):
-            st = self._contacts.get(key)
-            if st is not None:
-                I = self._O.interactions[key[0], key[1]]
-                st[0], st[1], st[2], st[3] = born, (I.phys, I.geom, I), np.array(dv), (I.phys.kn, I.phys.ks)
+            r = row_of.get(key)
+            if r is not None:
+                I = self._row_inters[r]
+                self._row_wrap[r] = (I.phys, I.geom, I)
+                self._row_born[r], self._row_dv[r], self._row_dv_ok[r] = born, dv, True
+                self._row_k[r] = (I.phys.kn, I.phys.ks)
 
     def save_scene(self, path):
         """O.save the scene with the engine's and the invert's state in O.tags (O.save keeps

@@ -190,6 +190,13 @@ class ConcreteInvert:
         found = found[found >= 0]
         return found[self.present[found]]
 
+    def neighbours_of(self, spheres):
+        """The present face neighbours of the given spheres, each once."""
+        sites = self.site[np.asarray(spheres, dtype=np.int64)][:, None, :] + 1 + _FACE_STEPS[None, :, :]
+        found = self.site_grid[tuple(sites.reshape(-1, 3).T)]
+        found = np.unique(found[found >= 0])
+        return found[self.present[found]]
+
     def depth_layers(self):
         """Per sphere: 1 + the number of lattice steps (through present spheres) to the nearest open
         face; a large number for spheres farther than dynamic_layers (they need not be told apart)."""
@@ -221,10 +228,12 @@ class ConcreteInvert:
     def bonds_of(self, spheres):
         """Indices of all bonds (intact or not) of the given spheres."""
         spheres = np.atleast_1d(np.asarray(spheres, dtype=np.int64))
-        if spheres.size == 0:
+        start, count = self._bond_offsets[spheres], np.diff(self._bond_offsets)[spheres]
+        if count.sum() == 0:
             return np.zeros(0, dtype=np.int64)
-        off = self._bond_offsets
-        return np.unique(np.concatenate([self._bond_of_sphere[off[k]:off[k + 1]] for k in spheres.tolist()]))
+        # the CSR slices of all the spheres at once: start of each slice plus 0..count-1
+        index = np.repeat(start - np.concatenate([[0], np.cumsum(count)[:-1]]), count) + np.arange(count.sum())
+        return np.unique(self._bond_of_sphere[index])
 
     def intact_bond_count(self):
         """Per sphere: how many intact bonds it has (kept up to date as bonds are made and lost)."""

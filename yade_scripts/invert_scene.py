@@ -77,6 +77,18 @@ class Abrasion:
         require_positive(self, "c_w_m3_per_j", "beta", "map_cell_m")
 
 
+@dataclass(frozen=True)
+class Run:
+    """How long, how often to write, the DEM step's safety factor (materials), the random seed."""
+    end_time_s: float = 1.0
+    output_interval_s: float = 0.05
+    time_step_safety: float = materials.DEFAULT_TIME_STEP_SAFETY
+    seed: int = 1
+
+    def __post_init__(self):
+        require_positive(self, "end_time_s", "output_interval_s", "time_step_safety")
+
+
 def gravity_in_channel_frame(bed_slope):
     """x down the bed, z normal to it: g (sin a, 0, -cos a) for a slope tan a."""
     angle = math.atan(bed_slope)

@@ -334,7 +334,7 @@ def test_depth_grid_sums_to_the_abraded_volume():
 
 
 @pytest.mark.parametrize("field, value", [("abrasion_coeff_m3_per_j", -1.0), ("tensile_strength0_pa", 0.0),
-                                          ("acceleration_beta", float("nan")), ("full_bond_check_period_steps", 0),
+                                          ("acceleration_beta", float("nan")), ("full_bond_check_period_steps", 0), ("bond_check_period_steps", 0),
                                           ("strength_update_tol", 0.0)])
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
