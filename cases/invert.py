@@ -22,7 +22,7 @@ Assumptions the paper leaves open (each also in the parameters below):
 - Entry velocity and drag: Manning's formula with n = 0.014 s/m^(1/3) (finished concrete) for the
   discharge in the rectangle of the bottom width.
 
-Run (about 4 minutes on one core with the defaults):
+Run (about 6 minutes on one core with the defaults, 0.3 s simulated):
     yade -x cases/invert.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/invert.py --help            (every parameter and its default)
 Output in DIR: params.json; gravel.pvd and concrete.pvd (ParaView: Point Gaussian scaled by
@@ -103,7 +103,7 @@ class InvertCase:
     sediment: Sediment = field(default_factory=Sediment)
     flow: Flow = field(default_factory=Flow)
     abrasion: invert_scene.Abrasion = field(default_factory=invert_scene.Abrasion)
-    run: invert_scene.Run = field(default_factory=invert_scene.Run)
+    run: invert_scene.Run = field(default_factory=lambda: invert_scene.Run(end_time_s=0.3))
 
 
 # ----------------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ The acceleration factor is the paper's 4800 (33.3 h of the experiment in 25 s); 
 place loses three sphere layers in well under the default run.  The run stops early, saying so, if
 the wear reaches the lowest layer (the bottom of the concrete modelled).
 
-Run (about 5 minutes on one core of this 2-core machine):
+Run (about 7 minutes on one core of this 2-core machine; it stops once the wear reaches the lowest layer):
     yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/wear_strip.py --help            (every parameter and its default)
 Output in DIR: params.json; series.h5 (time series with units: maximum and centre-line depth, worn and

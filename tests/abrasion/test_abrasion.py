@@ -50,12 +50,12 @@ def test_single_normal_impact_books_half_the_kinetic_energy_loss():
     booked_j = eng.booked_energy_total_j()
     assert O.bodies[s].state.vel[2] > 0, "the stone did not rebound"
     assert eng.lost_energy_j == pytest.approx(2 * booked_j, rel=1e-12)
-    # Measured: booked / (ke_loss/2) - 1 = 1.3e-3.  Eq. (1) is the leapfrog's own kinetic
+    # Measured: booked / (ke_loss/2) - 1 = -9.7e-5.  Eq. (1) is the leapfrog's own kinetic
     # energy change except on the contact's first step, where dv_{n+1/2} stands for the unknown
     # dv_{n-1/2}: |F_1|^2 dt^2 / (2 m) with F_1 ~ the dashpot's c v0, i.e. 4 zeta^2 (omega dt)^2
-    # of the impact energy, 1.4e-3 here.  Tolerance 3e-3.  Against the continuous oscillator
-    # the leapfrog's e is off by O(omega dt): 2e-2.
-    assert booked_j == pytest.approx(0.5 * ke_loss_j, rel=3e-3)
+    # of the impact energy, 7e-5 here (omega dt = 0.02).  Tolerance 5e-4.  Against the continuous
+    # oscillator (measured +1.6e-3) the leapfrog's e is off by O(omega dt): 2e-2.
+    assert booked_j == pytest.approx(0.5 * ke_loss_j, rel=5e-4)
     assert booked_j == pytest.approx(predicted_j, rel=2e-2)
 
 
@@ -90,9 +90,10 @@ def test_clump_impact_books_half_its_kinetic_energy_loss():
     loss_j = ke0 - kinetic_j()
     assert loss_j > 0.1 * ke0
     assert not any(O.interactions.withBody(m) for m in member_ids), "the clump should have bounced off"
-    # Measured: booked / (loss/2) - 1 = see the one-sphere test (first-step term, several
-    # contacts) plus NewtonIntegrator's aspherical rotation update.  Tolerance 5e-3.
-    assert eng.booked_energy_total_j() == pytest.approx(0.5 * loss_j, rel=5e-3)
+    # Measured: booked / (loss/2) - 1 = -1.3e-4: the first-step term of the one-sphere test for
+    # each of its contacts, and NewtonIntegrator's aspherical rotation update, whose rotational
+    # energy is not exactly the leapfrog's torque . average spin.  Tolerance 1e-3.
+    assert eng.booked_energy_total_j() == pytest.approx(0.5 * loss_j, rel=1e-3)
 
 
 def _stream(eng, gravel_id, reference, n_stones, x0_m, speed_m_s, diameter_m=0.04, steps_each=600):
