@@ -7,8 +7,8 @@ acceleration factor beta = 4800 (= 33.3 h x 3600 s/h / 25 s) stretches to the ex
 0.0083 m3/s of gravel of sizes 0.04-0.15 m, 0.02 m concrete spheres, C_w = 1.1e-7 m3/J,
 sigma_t0 = 2.7e6 Pa).
 
-It is a cluster job: about 4.9e5 concrete spheres (2.1e5 of them dynamic) over the 45 m reach (45 times the default
-reach's 10,950 and 4,700).
+It is a cluster job: about 4.9e5 concrete spheres (2.1e5 of them dynamic) over the 45 m reach
+(45 times the default reach's 10,950 and 4,700).
     yade -x cases/invert_paper.py [--set key=value ...] [--out DIR]
 """
 from yade_scripts.launcher import leave_yade_launcher

@@ -20,9 +20,10 @@ the wear reaches the lowest layer (the bottom of the concrete modelled).
 Run (about 7 minutes on one core of this 2-core machine; it stops once the wear reaches the lowest layer):
     yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/wear_strip.py --help            (every parameter and its default)
-Output in DIR: params.json; series.h5 (time series with units: maximum and centre-line depth, worn and
-fractured volume, the plan-view depth map on map_cell_m cells and the depth along the centre line); gravel.pvd and concrete.pvd
-(ParaView: Point Gaussian scaled by radius_m; the concrete carries gamma_f); summary.json.
+Output in DIR: params.json; series.h5 (time series with units: maximum and centre-line depth,
+worn and fractured volume, the plan-view depth map on map_cell_m cells and the depth along the
+centre line); gravel.pvd and concrete.pvd (ParaView: Point Gaussian scaled by radius_m; the
+concrete carries gamma_f); summary.json.
 """
 from yade_scripts.launcher import leave_yade_launcher
 
@@ -206,8 +207,8 @@ def main(argv):
 
     s = engine.summary()
     summary = {
-        "case": "wear_strip", "stopped_by": stop_reason, "simulated_time_s": O.time, "dem_steps": O.iter, "wall_time_s": time.perf_counter() - wall_start,
-        "dem_wall_time_s": stepping_wall_s, "omp_threads": O.numThreads,
+        "case": "wear_strip", "stopped_by": stop_reason, "simulated_time_s": O.time, "dem_steps": O.iter,
+        "wall_time_s": time.perf_counter() - wall_start, "dem_wall_time_s": stepping_wall_s, "omp_threads": O.numThreads,
         "sphere_diameter_m": p.concrete.sphere_diameter_m, "beta": p.abrasion.beta,
         "c_w_m3_per_j": p.abrasion.c_w_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,
         "stones": len(stones), "concrete_spheres": len(invert.ids),

@@ -4,8 +4,8 @@
 stone's clump, a lone stone, a fragment) a quadratic drag towards the water's velocity and the
 buoyancy of its volume,
     F = 1/2 rho_w C_d A |u_w - v| (u_w - v)  -  rho_w V g,
-with A the frontal area of the sphere of the body's volume and C_d = 0.4 (a sphere at the
-Reynolds numbers of gravel in a torrent, 1e4-1e5; e.g. Schlichting, Boundary-Layer Theory, fig. 1.5).
+with A the frontal area of the sphere of the body's volume and C_d = 0.4 (the standard drag curve of
+a sphere is near 0.4-0.5 over Re 1e3-2e5, where gravel in a torrent lies).
 It is held as a permanent force (the body's only one) and refreshed every `update_every_steps`.
 """
 import math
