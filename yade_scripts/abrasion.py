@@ -33,9 +33,10 @@ contacts, U = 1/2 kn un^2 + 1/2 |Fs|^2 / ks (the two are equal once its contacts
 - A sphere whose E_lost reaches V / C_w is worn through: it leaves the scene (and the fluid's
   solid, through `on_removed`), and its contacts' stored energy is lost with it.  The surplus
   of that step goes where the stone goes next: to the present face neighbour of the worn
-  sphere that lies most nearly along the direction in which the moving bodies pressed on it (the lost-energy-weighted mean of the unit vectors from
-  their centres to its centre; straight down when there is none), or, with no neighbour left,
-  to the nearest sphere still in the invert.  A surplus beyond that sphere's capacity wears it
+  sphere that lies most nearly along the direction in which the moving bodies pressed on it
+  (the lost-energy-weighted mean of the unit vectors from their centres to its centre; straight
+  down when there is none), or, with no neighbour left, to the nearest sphere still in the
+  invert.  A surplus beyond that sphere's capacity wears it
   through in turn, along the same direction.
 - The spheres under and beside a removed one become exposed (invert_builder.update_exposure):
   dynamic and bonded, they wear and break in their turn.
