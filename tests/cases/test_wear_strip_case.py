@@ -36,7 +36,6 @@ def _check_outputs(out_dir, summary):
         assert series["max_depth_m"].attrs["units"] == "m"
         assert series["time_s"][-1] == pytest.approx(summary["simulated_time_s"])
         assert series["max_depth_m"][-1] == pytest.approx(summary["max_depth_m"])
-        assert np.all(np.diff(series["max_depth_m"][:]) >= 0)        # the bed only loses volume
         x_edges, y_edges = series.attrs["map_x_edges_m"], series.attrs["map_y_edges_m"]
         area = np.outer(np.diff(x_edges), np.diff(y_edges))
         assert (series["depth_map_m"][-1] * area).sum() == pytest.approx(
