@@ -33,7 +33,6 @@ from yade_scripts.launcher import leave_yade_launcher
 
 leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/bin/python3
 
-import json
 import math
 import sys
 import time
@@ -44,7 +43,7 @@ import numpy as np
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
-from coupling.case import FirstRankOnly, parse_case_args, require, require_positive, write_params
+from coupling.case import FirstRankOnly, parse_case_args, require, require_positive, write_params, write_summary
 from coupling.progress import ProgressLog
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
@@ -301,9 +300,7 @@ def main(argv, defaults=InvertCase(), case_name="invert", default_out="runs/inve
         # moving bodies (stones and the dynamic concrete) times steps, per second of stepping
         "body_steps_per_s": body_steps / stepping_wall_s if stepping_wall_s > 0 else float("nan"),
     }
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out_dir / "summary.json")
+    write_summary(out_dir, summary)
     print(f"{case_name}: done. {summary['simulated_time_s']:.3f} s simulated in {summary['dem_steps']} DEM steps, "
           f"wall {summary['wall_time_s']:.0f} s; {summary['stones_fed']} stones fed ({summary['fed_volume_m3']:.4f} m3), "
           f"{summary['passed_volume_m3']:.4f} m3 passed the downstream end; {summary['worn_through_spheres']} spheres "

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
-from coupling.case import parse_case_args, require, require_positive, write_params
+from coupling.case import parse_case_args, require, require_positive, write_params, write_summary
 from yade_scripts import abrasion, gravel, materials
 from yade_scripts.invert_builder import InvertSection, build_invert
 from fluid.constants import GRAVITY_M_S2
@@ -161,7 +161,7 @@ def main(argv):
     moving = phase(engine, p.run.phase_steps)
     summary = dict(settle=settle, static=static, moving=moving, c_w_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
                    beta=p.abrasion.acceleration_beta)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_summary(out_dir, summary)
     print(json.dumps(summary, indent=2))
 
 

@@ -29,7 +29,6 @@ from yade_scripts.launcher import leave_yade_launcher
 
 leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/bin/python3
 
-import json
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -39,7 +38,7 @@ import numpy as np
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O
 
-from coupling.case import parse_case_args, require, require_positive, write_params
+from coupling.case import parse_case_args, require, require_positive, write_params, write_summary
 from coupling.progress import ProgressLog
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
@@ -223,9 +222,7 @@ def main(argv):
         "max_layers_worn": int(invert_scene.lattice_columns_worn(engine).max()),
         "energy_budget_j": invert_scene.energy_budget_j(engine),
     }
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out_dir / "summary.json")
+    write_summary(out_dir, summary)
     print(f"wear_strip: done. {O.time:.3f} s simulated in {O.iter} DEM steps, wall {summary['wall_time_s']:.0f} s; "
           f"max depth {1e3 * summary['max_depth_m']:.1f} mm ({summary['max_layers_worn']} layers worn), "
           f"{summary['worn_through_spheres']} spheres worn through, {summary['fractured_spheres']} fractured; "

@@ -161,6 +161,13 @@ def write_params(out_dir, params, case_name):
     tmp.replace(out_dir / "params.json")
 
 
+def write_summary(out_dir, summary):
+    """Write the run's figures to out_dir/summary.json atomically (a reader never sees half of it)."""
+    tmp = Path(out_dir) / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(Path(out_dir) / "summary.json")
+
+
 class FirstRankOnly:
     """For a case that runs on one rank (nothing of it is decomposed yet): under mpirun, rank 0 runs
     it and the other ranks wait, asleep (a polled non-blocking barrier: a blocking MPI barrier spins and
