@@ -5,7 +5,8 @@ and the rigid-body velocity `u_solid`; the fluid's force on the solid comes back
 force and a torque per body.  Both directions go through one sparse list of *shares*:
 for every (cell, body) pair the volume of the body inside the cell and the centroid of
 that part.  A body is a union of member spheres (a gravel clump) or a single sphere (a
-concrete element, or a detached fragment).
+concrete element, or a detached fragment); the static concrete may instead be given as
+axis-aligned cubes, whose shares are exact (cube_shares, StaticSolid.cubes).
 
 Method (chosen by measured accuracy and cost, see tests/coupling/test_maps.py and
 bench/bench_exchange.py): in each cell, an n x n midpoint rule in the x-y plane, and
@@ -426,16 +427,102 @@ def sphere_union_shares(grid, member_centre_m, member_radius_m, member_body, n_b
     return shares
 
 
+# A cube face this close to a cell face, relative to the size of the coordinates that give
+# it, is taken to lie on it: the positions carry a few ulps of round-off, and without this an
+# aligned lattice (its faces on the cell faces up to round-off) would leave alpha_s = 1 - 1e-16
+# and slivers of 1e-16 in the neighbouring cells.  It moves a face by at most 1e-12 (|x| + |origin|).
+_FACE_SNAP_REL = 1e-12
+
+
+def _cell_units(x_m, origin_m, spacing_m):
+    """Positions x_m in cell units along one axis, snapped onto a cell face within round-off."""
+    t = (x_m - origin_m) / spacing_m
+    nearest = np.rint(t)
+    tolerance = _FACE_SNAP_REL * (np.abs(x_m) + abs(origin_m)) / spacing_m
+    return np.where(np.abs(t - nearest) <= tolerance, nearest, t)
+
+
+def _interval_overlaps(low, high, n_cells, n_span):
+    """The 1D overlaps of intervals [low, high) (cell units, (N,)) with the cells i..i+1 they
+    touch: per interval `n_span` candidate cells from floor(low), their index (N, n_span), the
+    overlap length in cells and its midpoint; length 0 for a candidate outside [0, n_cells)."""
+    first = np.floor(low).astype(np.int64)
+    index = first[:, None] + np.arange(n_span)[None, :]
+    lo = np.maximum(low[:, None], index)
+    hi = np.minimum(high[:, None], index + 1)
+    length = np.where((index >= 0) & (index < n_cells), np.maximum(hi - lo, 0.0), 0.0)
+    return index, length, 0.5 * (lo + hi)
+
+
+def cube_shares(grid, centre_m, half_size_m, chunk_cells=4_000_000):
+    """Shares of axis-aligned cubes, each its own body: [c - a, c + a) along every axis for
+    centre c (N, 3) and half size a (a scalar, one for all).
+
+    Exact: the volume in cell (i, j, k) is the product of the three 1D overlaps of the cube's
+    intervals with the cell's, and the part's centroid the centre of that overlap box.  Parts
+    outside the grid are dropped.  Entries are grouped by cube in cube order, each cube's cells
+    in C order (as sphere_union_shares).  Vectorised over the cubes, in chunks of at most
+    `chunk_cells` candidate cells to bound the scratch."""
+    centre = _check_array("centre_m", centre_m, (None, 3))
+    try:
+        a = float(half_size_m) if np.ndim(half_size_m) == 0 else np.nan
+    except (TypeError, ValueError):
+        a = np.nan
+    if not (np.isfinite(a) and a > 0):
+        raise ValueError(f"half_size_m must be one finite number > 0, got {half_size_m!r}")
+    origin, spacing, shape = np.asarray(grid.origin_m), np.asarray(grid.spacing_m), grid.shape
+    # clipped to one cell beyond the grid, which changes no overlap inside it and bounds the
+    # candidate count below for cubes far outside
+    low = [np.clip(_cell_units(centre[:, d] - a, origin[d], spacing[d]), -1, shape[d] + 1) for d in range(3)]
+    high = [np.clip(_cell_units(centre[:, d] + a, origin[d], spacing[d]), -1, shape[d] + 1) for d in range(3)]
+    # candidate cells per axis: enough for the widest cube (the same a, up to round-off)
+    n_span = [max(int(np.max(np.ceil(high[d]) - np.floor(low[d]), initial=1)), 1) for d in range(3)]
+    per_cube = n_span[0] * n_span[1] * n_span[2]
+    step = max(1, chunk_cells // per_cube)
+    parts = []
+    for first in range(0, centre.shape[0], step):
+        part = slice(first, first + step)
+        (ix, lx, mx), (iy, ly, my), (iz, lz, mz) = (
+            _interval_overlaps(low[d][part], high[d][part], shape[d], n_span[d]) for d in range(3))
+        # volume in cells (products of 1D lengths in cell units: an aligned cube gives exactly 1)
+        fraction = lx[:, :, None, None] * ly[:, None, :, None] * lz[:, None, None, :]
+        cube, jx, jy, jz = np.nonzero(fraction > 0.0)
+        parts.append((
+            (ix[cube, jx] * shape[1] + iy[cube, jy]) * shape[2] + iz[cube, jz],
+            first + cube,
+            fraction[cube, jx, jy, jz] * grid.cell_volume_m3,
+            np.stack([origin[0] + mx[cube, jx] * spacing[0], origin[1] + my[cube, jy] * spacing[1],
+                      origin[2] + mz[cube, jz] * spacing[2]], axis=1),
+            np.bincount(cube, minlength=ix.shape[0])))
+    if not parts:
+        parts = [(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0),
+                  np.zeros((0, 3)), np.zeros(0, dtype=np.int64))]
+    body_start = np.zeros(centre.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.concatenate([p[4] for p in parts]), out=body_start[1:])
+    return CellShares(np.concatenate([p[0] for p in parts]).astype(np.int64),
+                      np.concatenate([p[1] for p in parts]).astype(np.int64),
+                      np.concatenate([p[2] for p in parts]),
+                      np.concatenate([p[3] for p in parts]), body_start)
+
+
 class StaticSolid:
-    """Single spheres that do not move (the concrete invert): their shares are computed
-    once; `remove` takes a sphere out (it detached and becomes a dynamic fragment).
-    Their velocity is zero, but their volume counts in every cell's weighting."""
+    """Solid elements that do not move (the concrete invert): their shares are computed once;
+    `remove` takes an element out (it detached and becomes a dynamic fragment).  Their velocity
+    is zero, but their volume counts in every cell's weighting.
+
+    Two constructors, one element per body of `shares` (its index is the element's):
+    - `StaticSolid(grid, centre_m, radius_m)`: each element is its sphere, its volume sampled as
+      for the dynamic bodies (module doc) with twice their sampling;
+    - `StaticSolid.cubes(grid, centre_m, half_size_m)`: each element is the axis-aligned cube of
+      side 2 half_size_m around its centre, exact (cube_shares).  For the bonded spheres of a
+      simple cubic lattice of spacing 2 half_size_m, the cubes tile the lattice's volume without
+      gap: the concrete the spheres stand for, which is impermeable; the spheres' packing pores
+      (1 - pi/6 = 48 % of the volume where neighbours touch) are an artefact of the DEM."""
 
     def __init__(self, grid, centre_m, radius_m, n_sub=None, samples_per_radius=16.0,
                  chunk=50_000):
         centre = _check_array("centre_m", centre_m, (None, 3))
         radius = _check_array("radius_m", radius_m, (centre.shape[0],))
-        self.grid = grid
         # computed once, so it affords twice the dynamic bodies' sampling; in chunks, so
         # that the kernel's per-sphere scratch (its index box) stays bounded
         parts = [sphere_union_shares(grid, centre[first:first + chunk], radius[first:first + chunk],
@@ -444,15 +531,28 @@ class StaticSolid:
                  for first in range(0, max(centre.shape[0], 1), chunk)]
         body_start = np.zeros(centre.shape[0] + 1, dtype=np.int64)
         np.cumsum(np.concatenate([np.diff(p.body_start) for p in parts]), out=body_start[1:])
-        self.shares = CellShares(np.concatenate([p.cell_flat for p in parts]),
-                                 np.concatenate([p.body + n * chunk for n, p in enumerate(parts)]),
-                                 np.concatenate([p.volume_m3 for p in parts]),
-                                 np.concatenate([p.centroid_m for p in parts]), body_start)
-        self.active = np.ones(centre.shape[0], dtype=bool)
-        self.volume_field_m3 = self.shares.cell_volume_field_m3(grid)
+        self._take(grid, CellShares(np.concatenate([p.cell_flat for p in parts]),
+                                    np.concatenate([p.body + n * chunk for n, p in enumerate(parts)]),
+                                    np.concatenate([p.volume_m3 for p in parts]),
+                                    np.concatenate([p.centroid_m for p in parts]), body_start))
+
+    @classmethod
+    def cubes(cls, grid, centre_m, half_size_m):
+        """Axis-aligned cubes [c - a, c + a)^3 around the centres (N, 3), a = half_size_m for
+        all (class doc); their cell volumes are exact."""
+        solid = cls.__new__(cls)
+        solid._take(grid, cube_shares(grid, centre_m, half_size_m))
+        return solid
+
+    def _take(self, grid, shares):
+        """Hold the elements' shares, all active, and their solid volume per cell."""
+        self.grid = grid
+        self.shares = shares
+        self.active = np.ones(shares.n_body, dtype=bool)
+        self.volume_field_m3 = shares.cell_volume_field_m3(grid)
 
     def remove(self, sphere_index):
-        """Take spheres out of the static set (index or array of indices)."""
+        """Take elements (spheres or cubes) out of the static set (index or array of indices)."""
         index = np.atleast_1d(np.asarray(sphere_index))
         if index.size and (not np.issubdtype(index.dtype, np.integer)
                            or index.min() < 0 or index.max() >= len(self.active)):

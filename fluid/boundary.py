@@ -13,7 +13,7 @@ Ghost rules (boundary at the face between the last interior cell and the first g
   faces are 2b - mirror about it;
 - periodic: copies from the opposite side; the last face equals the first.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,11 +44,21 @@ class DischargeInflow:
     """Water entering at `discharge_m3_s` over `depth_m` measured from the grid's lower boundary
     along `vertical_axis`; air above enters with zero velocity.  `profile(s)` gives the relative
     velocity at relative height s in (0, 1] (uniform when None); it is scaled so that the water
-    flux through the face is exactly the discharge."""
+    flux through the face is exactly the discharge.
+
+    `blocked_fraction` (None: the whole face is open) is the share of each face cell that is
+    solid, e.g. a concrete channel bed that the inflow face cuts: a 2D array over the face's two
+    tangential axes in increasing axis order, over the WHOLE grid ((ny, nz) for 'x-' or 'x+'),
+    values in [0, 1].  Water enters only through the open part: the normal velocity of face cell
+    c is u_c (1 - b_c), the face-average velocity of a cell whose solid part does not move, and
+    the scaling counts only the open part, sum_c u_c (1 - b_c) phi_c A = discharge_m3_s.  A fully
+    blocked cell gets zero velocity.  Without it, part of the discharge would be pushed into the
+    solid cells next to the face, against the direct forcing that holds them at rest."""
     discharge_m3_s: float
     depth_m: float
     vertical_axis: int = 2
     profile: object = None
+    blocked_fraction: object = field(default=None, compare=False)
 
     def __post_init__(self):
         if not (np.isfinite(self.discharge_m3_s) and self.discharge_m3_s > 0):
@@ -57,6 +67,22 @@ class DischargeInflow:
             raise ValueError(f"depth_m must be > 0 (got {self.depth_m!r})")
         if self.vertical_axis not in (0, 1, 2):
             raise ValueError(f"vertical_axis must be 0, 1 or 2 (got {self.vertical_axis!r})")
+        if self.blocked_fraction is not None:
+            try:
+                blocked = np.array(self.blocked_fraction, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"blocked_fraction must be a 2D array of numbers in [0, 1] "
+                                 f"({exc})") from None
+            if blocked.ndim != 2:
+                raise ValueError(f"blocked_fraction must be a 2D array over the face's tangential "
+                                 f"axes (got shape {blocked.shape})")
+            bad = ~np.isfinite(blocked) | (blocked < 0) | (blocked > 1)
+            if np.any(bad):
+                cell = tuple(int(i) for i in np.argwhere(bad)[0])
+                raise ValueError(f"blocked_fraction must lie in [0, 1]; face cell {cell} has "
+                                 f"{blocked[cell]!r}")
+            blocked.setflags(write=False)  # the condition is frozen: keep a read-only copy
+            object.__setattr__(self, "blocked_fraction", blocked)
 
 
 @dataclass(frozen=True)
@@ -156,7 +182,9 @@ class GhostFiller:
         return out
 
     def _inflow_profile(self, face, bc):
-        """Padded 2D arrays over the face: normal velocity (signed, into the box) and water fraction."""
+        """Padded 2D arrays over the face: normal velocity (signed, into the box) and water fraction.
+        The velocity of each face cell is the profile's times (1 - blocked_fraction), scaled so that
+        sum(u phi) * area over the whole face is the discharge."""
         grid = self.global_grid
         axis = FACE_NAMES.index(face) // 2
         tangential = [a for a in range(3) if a != axis]
@@ -175,6 +203,15 @@ class GhostFiller:
         if not np.all(np.isfinite(relative)) or np.any(relative < 0):
             raise ValueError(f"boundaries[{face!r}].profile must give finite values >= 0")
         shape_u = np.broadcast_to((relative * (wet_fraction > 0))[expand], shape2d)
+        if bc.blocked_fraction is not None:
+            # over the whole grid's face, before the cut to this slab below
+            if bc.blocked_fraction.shape != tuple(shape2d):
+                raise ValueError(f"boundaries[{face!r}].blocked_fraction must have the face's shape "
+                                 f"{tuple(shape2d)} (axes {tangential} of the whole grid; got "
+                                 f"{bc.blocked_fraction.shape})")
+            if np.sum(shape_u * phi) > 0 and not np.any(shape_u * phi * (1.0 - bc.blocked_fraction) > 0):
+                raise ValueError(f"boundaries[{face!r}].blocked_fraction blocks every wetted inflow cell")
+            shape_u = shape_u * (1.0 - bc.blocked_fraction)
         face_area = grid.spacing_m[tangential[0]] * grid.spacing_m[tangential[1]]
         water_flux_per_unit = np.sum(shape_u * phi) * face_area
         if water_flux_per_unit <= 0:
