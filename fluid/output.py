@@ -11,7 +11,9 @@ lists it, and a reader that opens the HDF5 finds `/steps/NNNNNN` marked complete
 XDMF orders array dimensions slowest first and calls them (Z, Y, X); our arrays are indexed
 [i, j, k] with x slowest, so the datasets are stored transposed, [k, j, i], and the mesh
 origin and spacing are written as (z, y, x).  Velocity is interpolated to the cell centres
-(mean of the two faces) and written as a 3-vector.
+(mean of the two faces) and written as a 3-vector.  The functions that lay out a cell field and
+write the XDMF are shared with coupling.run_output, whose one file per run holds these fields
+beside the particles.
 
 Under MPI the fields are gathered onto rank 0, which alone writes (one file for the whole grid,
 laid out as on one rank, so that a run on N ranks is read back by one on M).  Gathered rather than
@@ -20,9 +22,70 @@ is 80 MB a field on rank 0, written every few hundred steps.
 """
 import os
 from pathlib import Path
+from xml.sax.saxutils import escape, quoteattr
 
 import h5py
 import numpy as np
+
+
+def cell_field_kind(name, value, shape):
+    """XDMF attribute type of a whole-grid cell field: "Scalar" for shape (nx, ny, nz), "Vector" for
+    (3, nx, ny, nz); any other shape is an error naming the field."""
+    value_shape = np.shape(value)
+    if value_shape == tuple(shape):
+        return "Scalar"
+    if value_shape == (3,) + tuple(shape):
+        return "Vector"
+    raise ValueError(f"field {name!r} must have shape {tuple(shape)} or {(3,) + tuple(shape)} (got {value_shape})")
+
+
+def to_xdmf_order(value, kind):
+    """A cell field as stored in HDF5: float64, indexed [k, j, i] (a vector [k, j, i, component]),
+    XDMF's slowest-first (Z, Y, X) order for our [i, j, k] arrays."""
+    value = np.asarray(value, dtype=np.float64)
+    return value.transpose(2, 1, 0) if kind == "Scalar" else value.transpose(3, 2, 1, 0)
+
+
+def cell_mesh_xdmf(grid, name, data_path, kinds, time_s=None):
+    """XDMF lines of one uniform grid: the 3DCoRectMesh of `grid` (origin and spacing in XDMF's
+    (z, y, x) order, declared float64: undeclared, XDMF reads them as float32) with cell-centred
+    float64 attributes `kinds` (field -> "Scalar" | "Vector") whose data are the datasets
+    `data_path`/<field> ("file.h5:/group").  time_s: a <Time> of its own, for a grid that is a
+    member of a temporal collection."""
+    nx, ny, nz = grid.shape
+    ox, oy, oz = grid.origin_m
+    dx, dy, dz = grid.spacing_m
+    lines = [f'<Grid Name={quoteattr(name)} GridType="Uniform">']
+    if time_s is not None:
+        lines.append(f'<Time Value="{float(time_s)!r}"/>')
+    lines += [f'<Topology TopologyType="3DCoRectMesh" Dimensions="{nz + 1} {ny + 1} {nx + 1}"/>',
+              '<Geometry GeometryType="ORIGIN_DXDYDZ">',
+              f'<DataItem Dimensions="3" NumberType="Float" Precision="8" Format="XML">{oz!r} {oy!r} {ox!r}</DataItem>',
+              f'<DataItem Dimensions="3" NumberType="Float" Precision="8" Format="XML">{dz!r} {dy!r} {dx!r}</DataItem>',
+              "</Geometry>"]
+    for field, kind in kinds.items():
+        dims = f"{nz} {ny} {nx}" + (" 3" if kind == "Vector" else "")
+        lines += [f'<Attribute Name={quoteattr(field)} AttributeType="{kind}" Center="Cell">',
+                  f'<DataItem Dimensions="{dims}" NumberType="Float" Precision="8" Format="HDF">'
+                  f"{escape(f'{data_path}/{field}')}</DataItem>",
+                  "</Attribute>"]
+    lines.append("</Grid>")
+    return lines
+
+
+def write_xdmf(path, name, members):
+    """Write `path` as one temporal collection `name` of the grids given as XDMF lines `members`,
+    atomically (a temporary name, then os.replace), so a reader never sees a half file.
+
+    The elements written are XDMF 2's, and the file says so (Version="2.0"): VTK's vtkXdmfReader
+    (ParaView's "XDMF Reader") is an XDMF 2 reader, and ParaView's XDMF 3 readers read XDMF 2 too."""
+    path = Path(path)
+    lines = ['<?xml version="1.0" ?>', '<Xdmf Version="2.0">', "<Domain>",
+             f'<Grid Name={quoteattr(name)} GridType="Collection" CollectionType="Temporal">',
+             *members, "</Grid>", "</Domain>", "</Xdmf>"]
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text("\n".join(lines) + "\n")
+    os.replace(temporary, path)
 
 
 class FieldWriter:
@@ -68,55 +131,24 @@ class FieldWriter:
         (ignored on ranks other than 0)."""
         if not self.writes:
             return
-        shape = self.grid.shape
-        kinds = {}
-        for name, value in fields.items():
-            value = np.asarray(value)
-            if value.shape == shape:
-                kinds[name] = "Scalar"
-            elif value.shape == (3,) + shape:
-                kinds[name] = "Vector"
-            else:
-                raise ValueError(f"field {name!r} must have shape {shape} or {(3,) + shape} (got {value.shape})")
+        kinds = {name: cell_field_kind(name, value, self.grid.shape) for name, value in fields.items()}
         step_name = f"{len(self._steps):06d}"
         with h5py.File(self.path, "a") as f:
             group = f["steps"].create_group(step_name)
             group.attrs["time_s"] = float(time_s)
             for name, value in fields.items():
-                value = np.asarray(value, dtype=np.float64)
-                data = value.transpose(2, 1, 0) if kinds[name] == "Scalar" else value.transpose(3, 2, 1, 0)
-                group.create_dataset(name, data=data)
+                group.create_dataset(name, data=to_xdmf_order(value, kinds[name]))
             group.attrs["complete"] = True
             f.flush()
         self._steps.append((step_name, float(time_s), kinds))
         self._write_xdmf()
 
     def _write_xdmf(self):
-        nx, ny, nz = self.grid.shape
-        ox, oy, oz = self.grid.origin_m
-        dx, dy, dz = self.grid.spacing_m
-        h5_name = self.path.name
-        lines = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "<Domain>",
-                 '<Grid Name="fluid" GridType="Collection" CollectionType="Temporal">']
+        members = []
         for step_name, time_s, kinds in self._steps:
-            lines += [f'<Grid Name="step{step_name}" GridType="Uniform">',
-                      f'<Time Value="{time_s!r}"/>',
-                      f'<Topology TopologyType="3DCoRectMesh" Dimensions="{nz + 1} {ny + 1} {nx + 1}"/>',
-                      '<Geometry GeometryType="ORIGIN_DXDYDZ">',
-                      f'<DataItem Dimensions="3" Format="XML">{oz!r} {oy!r} {ox!r}</DataItem>',
-                      f'<DataItem Dimensions="3" Format="XML">{dz!r} {dy!r} {dx!r}</DataItem>',
-                      "</Geometry>"]
-            for name, kind in kinds.items():
-                dims = f"{nz} {ny} {nx}" + (" 3" if kind == "Vector" else "")
-                lines += [f'<Attribute Name="{name}" AttributeType="{kind}" Center="Cell">',
-                          f'<DataItem Dimensions="{dims}" NumberType="Float" Precision="8" Format="HDF">'
-                          f"{h5_name}:/steps/{step_name}/{name}</DataItem>",
-                          "</Attribute>"]
-            lines.append("</Grid>")
-        lines += ["</Grid>", "</Domain>", "</Xdmf>"]
-        temporary = self.xdmf_path.with_suffix(".xdmf.tmp")
-        temporary.write_text("\n".join(lines) + "\n")
-        os.replace(temporary, self.xdmf_path)
+            members += cell_mesh_xdmf(self.grid, f"step{step_name}", f"{self.path.name}:/steps/{step_name}",
+                                      kinds, time_s=time_s)
+        write_xdmf(self.xdmf_path, "fluid", members)
 
 
 def save_state(path, solver):

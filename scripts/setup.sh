@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # One-time, idempotent set-up of a Debian 12 machine for this project (run as root).
 #
-# Everything comes from Debian: YADE 2023.02a is built against Debian's numpy 1.24, so
-# pip is never used here and can never replace it.  The project is made importable by a
-# .pth file in Debian's site directory, which also adds YADE's real module folder: the
-# python3-yade package ships a broken link in dist-packages, so without it `import yade`
-# fails under /usr/bin/python3.
+# Everything the project imports comes from Debian: YADE 2023.02a is built against Debian's
+# numpy 1.24, so pip never installs into Debian's python and can never replace it (its one use
+# here puts VTK's XDMF reader, for the tests, in a folder of its own; see below).  The project
+# is made importable by a .pth file in Debian's site directory, which also adds YADE's real
+# module folder: the python3-yade package ships a broken link in dist-packages, so without it
+# `import yade` fails under /usr/bin/python3.
 set -euo pipefail
 
 repo_root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -16,6 +17,7 @@ packages=(
     openmpi-bin
     iproute2      # `ss`, used by the test that no run listens on the network
     python3-vtk9  # VTK readers (those ParaView uses): the tests read our output back with them
+    python3-pip   # only to put the vtk wheel's XDMF reader in its own folder (below)
 )
 
 missing=()
@@ -35,6 +37,17 @@ yade_py=/usr/lib/x86_64-linux-gnu/yade-double/py
 site_dir=$(/usr/bin/python3 -c 'import site; print(site.getsitepackages()[0])')
 mkdir -p "$site_dir"
 printf '%s\n%s\n' "$repo_root" "$yade_py" > "$site_dir/invert_abrasion.pth"
+
+# VTK's XDMF 2 reader (vtkXdmfReader, ParaView's "XDMF Reader"), with which the tests read
+# run.xdmf back: Debian's python3-vtk9 has none.  The PyPI wheel goes, without its dependencies,
+# into a folder of its own that only the tests' child processes put on PYTHONPATH, so Debian's
+# numpy and vtk stay as they are.
+vtk_xdmf=/opt/vtk-xdmf
+if [ ! -d "$vtk_xdmf/vtkmodules" ]; then
+    echo "setup: installing the vtk wheel (for its XDMF reader) into $vtk_xdmf"
+    /usr/bin/python3 -m pip install -q --root-user-action=ignore --no-deps --target "$vtk_xdmf" 'vtk==9.7.*'
+fi
+PYTHONPATH=$vtk_xdmf /usr/bin/python3 -c 'from vtkmodules.vtkIOXdmf2 import vtkXdmfReader'
 
 # Prove it: the project and YADE import from Debian's python, with Debian's numpy.
 OMP_NUM_THREADS=1 /usr/bin/python3 - <<'PY'

@@ -1,0 +1,299 @@
+"""One HDF5 file per run, `run.h5`, with `run.xdmf` beside it that ParaView opens as a time
+series: per frame the fluid cell fields and each particle set (gravel, concrete, ...), and the
+time-series gauges.  docs/output.md describes the layout for readers without this code.
+
+    /                     attrs case, parameters (JSON), provenance (JSON)
+    /grid                 attrs origin_m, spacing_m, shape
+    /frames/NNNNNN        attrs time_s, complete (written last)
+        fluid/<field>     cell fields, stored [k, j, i] (vectors [k, j, i, 3]), float64
+        <set>/<array>     per-particle arrays, (N,) or (N, 3); position_m always present
+    /gauges/<name>        one row per record, attr units; the group's attrs: constants such as map edges
+
+Crash safety, as fluid.output.FieldWriter: the HDF5 file is opened, written and closed by every
+call, so between calls it is a closed, consistent file.  A frame's `complete` attribute is written
+last, and only after the file is closed again is the XDMF rewritten (temporary name, then an atomic
+os.replace), so a crash mid-write loses that frame alone: the XDMF never lists it and a reader of
+the HDF5 skips a frame without `complete`.  A gauge record is written one dataset after another;
+a crash mid-record leaves some datasets one row longer than the others (the rows up to the
+shortest length are whole records; a row never written reads NaN).
+
+The XDMF is XDMF 2 (fluid.output.write_xdmf): a temporal collection whose members are spatial
+collections, one per frame, holding the `fluid` 3DCoRectMesh and one Polyvertex grid per particle
+set.  A set with no particles in a frame is left out of that frame's XDMF (an empty Polyvertex grid
+is not valid XDMF), but its empty arrays are in the HDF5.  Gauges are not in the XDMF.
+
+Only rank 0 writes.  The other MPI ranks construct the writer with the same arguments (which are
+checked on every rank, so a mistake stops all ranks alike) and call the same methods, which do
+nothing there: the fields and particles are gathered onto rank 0 before they are written.
+"""
+import json
+import math
+from pathlib import Path
+from xml.sax.saxutils import escape, quoteattr
+
+import h5py
+import numpy as np
+
+from fluid.output import cell_field_kind, cell_mesh_xdmf, to_xdmf_order, write_xdmf
+
+FLUID_GROUP = "fluid"   # the frame subgroup of the cell fields; no particle set may take its name
+
+
+def _check_name(what, name):
+    """A name that becomes an HDF5 group or dataset name: a non-empty string without '/'."""
+    if not isinstance(name, str) or not name or "/" in name or name in (".", ".."):
+        raise ValueError(f"{what} must be a non-empty string without '/' (got {name!r})")
+
+
+def _numpy_to_json(value):
+    """numpy scalars and arrays, as the resolved parameters may hold them, as JSON numbers and lists."""
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
+
+
+def _json(what, value):
+    """value as a JSON string, or an error naming the argument."""
+    try:
+        return json.dumps(value, default=_numpy_to_json)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{what} must be JSON-serialisable ({error})") from None
+
+
+def _point_array(set_name, name, value, n_points):
+    """A per-particle array as stored: int64 for integers (and booleans), float64 otherwise, of
+    shape (N,) or (N, 3).  An empty set (N = 0) may give its arrays as empty lists."""
+    value = np.asarray(value)
+    if value.dtype == np.bool_ or np.issubdtype(value.dtype, np.integer):
+        value = value.astype(np.int64)
+    elif np.issubdtype(value.dtype, np.floating):
+        value = value.astype(np.float64)
+    else:
+        raise ValueError(f"particles[{set_name!r}][{name!r}] must hold numbers (got dtype {value.dtype})")
+    if n_points == 0 and value.size == 0 and value.ndim == 1:
+        value = value.reshape(0, 3) if name == "position_m" else value
+    if value.shape not in ((n_points,), (n_points, 3)) or (name == "position_m" and value.ndim != 2):
+        expected = f"({n_points}, 3)" if name == "position_m" else f"({n_points},) or ({n_points}, 3)"
+        raise ValueError(f"particles[{set_name!r}][{name!r}] must have shape {expected} (got {value.shape})")
+    return value
+
+
+def _xdmf_number_type(dtype):
+    return "Int" if dtype == np.int64 else "Float"
+
+
+def _particle_set_xdmf(set_name, data_path, arrays):
+    """XDMF lines of one particle set: a Polyvertex grid (one vertex cell per particle) on the
+    points `position_m`, with the other arrays as node-centred attributes.  arrays: name ->
+    (shape, dtype) of the stored datasets."""
+    n_points = arrays["position_m"][0][0]
+    lines = [f'<Grid Name={quoteattr(set_name)} GridType="Uniform">',
+             f'<Topology TopologyType="Polyvertex" NumberOfElements="{n_points}" NodesPerElement="1"/>',
+             '<Geometry GeometryType="XYZ">',
+             f'<DataItem Dimensions="{n_points} 3" NumberType="Float" Precision="8" Format="HDF">'
+             f"{escape(data_path)}/position_m</DataItem>",
+             "</Geometry>"]
+    for name, (shape, dtype) in arrays.items():
+        if name == "position_m":
+            continue
+        kind = "Scalar" if len(shape) == 1 else "Vector"
+        lines += [f'<Attribute Name={quoteattr(name)} AttributeType="{kind}" Center="Node">',
+                  f'<DataItem Dimensions="{" ".join(str(n) for n in shape)}" '
+                  f'NumberType="{_xdmf_number_type(dtype)}" Precision="8" Format="HDF">'
+                  f"{escape(f'{data_path}/{name}')}</DataItem>",
+                  "</Attribute>"]
+    lines.append("</Grid>")
+    return lines
+
+
+class RunOutput:
+    """The output file of one run: `out_dir`/run.h5 and `out_dir`/run.xdmf (a new file: an existing
+    one is replaced).
+
+    grid: the whole fluid grid (origin_m, spacing_m, shape, as fluid.grid.MacGrid).  case_name,
+    parameters, provenance: what ran, with which resolved parameters, from which code; the two
+    dicts are stored as JSON strings.  gauge_units: gauge name -> unit string, for every gauge that
+    `append_gauges` will be given.  gauge_attributes: constants that describe the gauges (name ->
+    number or numeric array, e.g. the edges of a wear map), stored as attributes of /gauges.
+    rank: this process's MPI rank; on ranks other than 0 every method does nothing."""
+
+    def __init__(self, out_dir, grid, case_name, parameters, provenance, gauge_units, gauge_attributes=None,
+                 rank=0):
+        if not isinstance(case_name, str) or not case_name:
+            raise ValueError(f"case_name must be a non-empty string (got {case_name!r})")
+        parameters_json = _json("parameters", parameters)
+        provenance_json = _json("provenance", provenance)
+        self.gauge_units = dict(gauge_units)
+        for name, units in self.gauge_units.items():
+            _check_name("gauge_units key", name)
+            if not isinstance(units, str):
+                raise ValueError(f"gauge_units[{name!r}] must be a unit string (got {units!r})")
+        gauge_attributes = dict(gauge_attributes or {})
+        for name, value in gauge_attributes.items():
+            if not isinstance(name, str) or not name:
+                raise ValueError(f"gauge_attributes key must be a non-empty string (got {name!r})")
+            try:
+                kind = np.asarray(value).dtype.kind
+            except ValueError:   # a ragged sequence
+                kind = "O"
+            if kind not in "biuf":
+                raise ValueError(f"gauge_attributes[{name!r}] must be a number or numeric array (got {value!r})")
+        self.grid = grid
+        self.writes = rank == 0
+        self.out_dir = Path(out_dir)
+        self.path = self.out_dir / "run.h5"
+        self.xdmf_path = self.out_dir / "run.xdmf"
+        self._frames = []  # complete frames: (group name, time_s, {field: kind}, {set: {array: (shape, dtype)}})
+        self._gauge_shapes = None  # gauge name -> shape of one record, fixed by the first record
+        self._gauge_records = 0
+        self._closed = False
+        if not self.writes:
+            return
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        with h5py.File(self.path, "w") as f:
+            f.attrs["case"] = case_name
+            f.attrs["parameters"] = parameters_json
+            f.attrs["provenance"] = provenance_json
+            grid_group = f.create_group("grid")
+            grid_group.attrs["origin_m"] = np.asarray(grid.origin_m, dtype=np.float64)
+            grid_group.attrs["spacing_m"] = np.asarray(grid.spacing_m, dtype=np.float64)
+            grid_group.attrs["shape"] = np.asarray(grid.shape, dtype=np.int64)
+            f.create_group("frames")
+            gauges = f.create_group("gauges")
+            for name, value in gauge_attributes.items():
+                gauges.attrs[name] = value
+        self._write_xdmf()
+
+    def write_frame(self, time_s, fluid_fields, particles):
+        """One frame at time_s.  fluid_fields: name -> whole-grid cell array, (nx, ny, nz) scalar or
+        (3, nx, ny, nz) vector.  particles: set name -> {array name: array}, with "position_m" (N, 3)
+        and any other per-particle arrays (N,) or (N, 3); N may change from frame to frame, and be 0.
+
+        Everything is checked before the file is opened, so a bad argument leaves the file as it was."""
+        if not self.writes:
+            return
+        self._check_open("write_frame")
+        time_s = float(time_s)
+        if not math.isfinite(time_s):
+            raise ValueError(f"time_s must be finite (got {time_s})")
+        kinds = {}
+        for name, value in fluid_fields.items():
+            _check_name("fluid field name", name)
+            kinds[name] = cell_field_kind(name, value, self.grid.shape)
+        sets = {}
+        for set_name, arrays in particles.items():
+            _check_name("particle set name", set_name)
+            if set_name == FLUID_GROUP:
+                raise ValueError(f"particle set name {FLUID_GROUP!r} is taken by the fluid fields")
+            if "position_m" not in arrays:
+                raise ValueError(f"particles[{set_name!r}] has no 'position_m'")
+            position_shape = np.shape(arrays["position_m"])
+            if not (len(position_shape) == 2 and position_shape[1] == 3) and np.size(arrays["position_m"]) > 0:
+                raise ValueError(f"particles[{set_name!r}]['position_m'] must have shape (N, 3) "
+                                 f"(got {position_shape})")
+            n_points = position_shape[0] if len(position_shape) == 2 else 0
+            stored = {}
+            for name, value in arrays.items():
+                _check_name(f"particles[{set_name!r}] array name", name)
+                stored[name] = _point_array(set_name, name, value, n_points)
+            sets[set_name] = stored
+
+        frame_name = f"{len(self._frames):06d}"
+        with h5py.File(self.path, "a") as f:
+            frames = f["frames"]
+            if frame_name in frames:   # left without `complete` by a write that failed
+                del frames[frame_name]
+            group = frames.create_group(frame_name)
+            group.attrs["time_s"] = time_s
+            fluid = group.create_group(FLUID_GROUP)
+            for name, value in fluid_fields.items():
+                fluid.create_dataset(name, data=to_xdmf_order(value, kinds[name]))
+            for set_name, stored in sets.items():
+                set_group = group.create_group(set_name)
+                for name, value in stored.items():
+                    set_group.create_dataset(name, data=value)
+            group.attrs["complete"] = True
+        layouts = {set_name: {name: (value.shape, value.dtype) for name, value in stored.items()}
+                   for set_name, stored in sets.items()}
+        self._frames.append((frame_name, time_s, kinds, layouts))
+        self._write_xdmf()
+
+    def append_gauges(self, **values):
+        """One gauge record: name -> number or array.  The first record fixes the names and each
+        one's shape; every later record gives the same.  Stored as float64."""
+        if not self.writes:
+            return
+        self._check_open("append_gauges")
+        unknown = sorted(set(values) - set(self.gauge_units))
+        if unknown:
+            raise ValueError(f"gauge {unknown[0]!r} has no units in gauge_units (known: {sorted(self.gauge_units)})")
+        arrays = {}
+        for name, value in values.items():
+            try:
+                arrays[name] = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"gauge {name!r} must be a number or numeric array (got {value!r})") from None
+        if self._gauge_shapes is None:
+            if not arrays:
+                raise ValueError("append_gauges needs at least one gauge value")
+        else:
+            if set(arrays) != set(self._gauge_shapes):
+                raise ValueError(f"gauge record has {sorted(arrays)}, expected {sorted(self._gauge_shapes)} "
+                                 "(as the first record)")
+            for name, value in arrays.items():
+                if value.shape != self._gauge_shapes[name]:
+                    raise ValueError(f"gauge {name!r} has shape {value.shape}, the first record's was "
+                                     f"{self._gauge_shapes[name]}")
+        with h5py.File(self.path, "a") as f:
+            gauges = f["gauges"]
+            for name, value in arrays.items():
+                if self._gauge_shapes is None:
+                    if name in gauges:   # left by a first record that failed
+                        del gauges[name]
+                    dataset = gauges.create_dataset(name, shape=(0,) + value.shape, maxshape=(None,) + value.shape,
+                                                    dtype="f8", chunks=(64,) + value.shape, fillvalue=np.nan)
+                    dataset.attrs["units"] = self.gauge_units[name]
+                else:
+                    dataset = gauges[name]
+                dataset.resize(self._gauge_records + 1, axis=0)
+                dataset[self._gauge_records] = value
+        if self._gauge_shapes is None:
+            self._gauge_shapes = {name: value.shape for name, value in arrays.items()}
+        self._gauge_records += 1
+
+    @property
+    def frames(self):
+        """Number of complete frames written."""
+        return len(self._frames)
+
+    @property
+    def gauge_records(self):
+        return self._gauge_records
+
+    def close(self):
+        """End the run's output: the file is already closed and complete; later writes are errors."""
+        self._closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _check_open(self, method):
+        if self._closed:
+            raise ValueError(f"{method} called after close() of the RunOutput in {self.out_dir}")
+
+    def _write_xdmf(self):
+        h5_name = self.path.name
+        members = []
+        for frame_name, time_s, kinds, layouts in self._frames:
+            data_path = f"{h5_name}:/frames/{frame_name}"
+            members += [f'<Grid Name="frame{frame_name}" GridType="Collection" CollectionType="Spatial">',
+                        f'<Time Value="{time_s!r}"/>']
+            members += cell_mesh_xdmf(self.grid, FLUID_GROUP, f"{data_path}/{FLUID_GROUP}", kinds)
+            for set_name, arrays in layouts.items():
+                if arrays["position_m"][0][0] > 0:
+                    members += _particle_set_xdmf(set_name, f"{data_path}/{set_name}", arrays)
+            members.append("</Grid>")
+        write_xdmf(self.xdmf_path, "run", members)
