@@ -15,6 +15,12 @@ coupling step, top to bottom"), in the order the physics happens:
  4. the loads are held on the DEM bodies and the DEM takes n_sub = ceil(dt_f / dt_dem_max)
     substeps of exactly dt_f / n_sub, so that both clocks agree after every coupling step.
 
+Bodies may enter and leave between coupling steps (stones fed, fragments released, the outflow):
+the exchange is recomputed from the bodies' arrays every step, so nothing needs rebuilding; the
+loop re-reads the member geometry when `geometry_version` changes.  It also sums the work the
+fluid's loads do on the bodies over each step, F . (x^{n+1} - x^n) + T . (omega^n + omega^{n+1})
+dt / 2 (exact for the held force; the torque's work to second order), for the energy budget.
+
 The coupling is explicit (the loads of step n act over the DEM substeps that move the bodies to
 step n+1).  The liquid's inertia around an accelerating body (added mass) reaches the body one
 step late, as a force opposing the previous step's acceleration; the lag is stable while that
@@ -28,7 +34,8 @@ The DEM reaches this module as any object with (no YADE import here):
     apply_loads(force_n (B,3), torque_nm (B,3))       held until the next call
     advance(duration_s, n_steps)                       n_steps equal DEM steps
     member_body (M,), member_offset_m (M,3), member_radius_m (M,)   body geometry
-    body_density_kg_m3 (B,), dt_max_s, gravity_m_s2 (3,)
+    body_density_kg_m3 (B,), dt_max_s (read every step: it may change), gravity_m_s2 (3,)
+    geometry_version: changes whenever bodies enter or leave (the set may be empty)
 yade_scripts/dem_driver.py is the YADE one.
 
 Under mpirun the fluid is cut into slabs (fluid/parallel.py) and the DEM runs in YADE on rank 0
@@ -38,6 +45,7 @@ outside the slab are dropped, so a body cut by a slab boundary is shared out exa
 per-body forces and torques of the slabs are summed over the ranks.
 """
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,9 +100,6 @@ class CoupledLoop:
         if not np.allclose(np.asarray(dem.gravity_m_s2, dtype=float), fluid.gravity_m_s2, rtol=1e-12, atol=1e-12):
             raise ValueError(f"the DEM's gravity_m_s2 {tuple(dem.gravity_m_s2)} differs from the fluid's "
                              f"{tuple(fluid.gravity_m_s2)}: both must act in the same frame")
-        density = np.asarray(dem.body_density_kg_m3, dtype=float)
-        if density.shape != (len(np.asarray(dem.read().centre_m)),) or not np.all(density > 0):
-            raise ValueError("dem.body_density_kg_m3 must be > 0, one per body")
         if static is not None:
             if static.grid != self.grid:
                 raise ValueError("static was built on a grid other than the fluid's")
@@ -104,31 +109,52 @@ class CoupledLoop:
         self.static_density_kg_m3 = static_density_kg_m3
         self.dt_max_s = float(dt_max_s)
         self.samples_per_radius = float(samples_per_radius)
-        retraction_m = forcing_retraction_cells * min(grid.spacing_m) if forcing_retraction_cells >= 0 else -1.0
-        radius = np.asarray(dem.member_radius_m, dtype=float)
-        if not (retraction_m >= 0 and np.all(radius > retraction_m)):
-            raise ValueError(f"forcing_retraction_cells must be >= 0 and leave every member a positive radius "
-                             f"(got {forcing_retraction_cells!r}: {retraction_m:.3g} m against the smallest "
-                             f"member radius {radius.min():.3g} m)")
-        self.retraction_m = retraction_m
-        self.forced_radius_m = radius - retraction_m
+        self.retraction_m = forcing_retraction_cells * min(grid.spacing_m) if forcing_retraction_cells >= 0 else -1.0
+        if self.retraction_m < 0:
+            raise ValueError(f"forcing_retraction_cells must be >= 0 (got {forcing_retraction_cells!r})")
+        self._geometry_version = None
+        self._check_geometry(dem.read())
         self.step_index = 0
         self.time_s = 0.0
         self.dem_steps_total = 0
+        self.fluid_work_j = 0.0          # work of the fluid's loads on the bodies, summed over the steps
+        self.wall_split_s = {"exchange": 0.0, "fluid": 0.0, "dem": 0.0}   # wall time of the parts
+        self.state = None                # the bodies' state after the last step (for gauges)
+
+    def _check_geometry(self, bodies):
+        """Take the bodies' geometry anew after bodies entered or left (or at the start)."""
+        dem = self.dem
+        if dem.geometry_version == self._geometry_version:
+            return
+        density = np.asarray(dem.body_density_kg_m3, dtype=float)
+        n_body = len(np.asarray(bodies.centre_m))
+        if density.shape != (n_body,) or not np.all(density > 0):
+            raise ValueError("dem.body_density_kg_m3 must be > 0, one per body")
+        radius = np.asarray(dem.member_radius_m, dtype=float)
+        if not np.all(radius > self.retraction_m):
+            raise ValueError(f"forcing_retraction_cells leaves a member without radius: {self.retraction_m:.3g} m "
+                             f"against the smallest member radius {radius.min():.3g} m")
+        self.forced_radius_m = radius - self.retraction_m
+        self._geometry_version = dem.geometry_version
 
     # --- the step ---------------------------------------------------------------------------
     def step(self):
         """One coupling step; returns a CouplingStepReport."""
         dem, fluid = self.dem, self.fluid
+        clock = time.perf_counter
+        started = clock()
         bodies = dem.read()
+        self._check_geometry(bodies)
         alpha_s, u_solid, shares = self._particles_to_grid(bodies)
         alpha_forced = alpha_s if self.retraction_m == 0 else \
             np.minimum(self._particles_to_grid(bodies, self.forced_radius_m)[0], alpha_s)
         rho_solid = self._solid_density(shares)
+        mapped = clock()
 
         fluid_report = fluid.step(None, alpha_s, u_solid, rho_solid, dt_max_s=self.dt_max_s,
                                   alpha_forced=alpha_forced)
         dt_s = fluid_report.dt_s
+        stepped = clock()
 
         slab_force_n, slab_torque_nm = exchange.body_forces_and_torques(
             fluid.solid_force_density, shares, self.grid.cell_volume_m3, bodies.centre_m,
@@ -136,9 +162,18 @@ class CoupledLoop:
         both = fluid.decomposition.sum_array(np.concatenate([slab_force_n, slab_torque_nm], axis=1))
         force_n, torque_nm = both[:, :3], both[:, 3:]
         dem.apply_loads(force_n, torque_nm)
+        loaded = clock()
 
         n_sub = max(1, math.ceil(dt_s / dem.dt_max_s * (1.0 - 1e-12)))
         dem.advance(dt_s, n_sub)
+        after = dem.read()
+        self.fluid_work_j += float(np.sum(force_n * (after.centre_m - bodies.centre_m)) + 0.5 * dt_s * np.sum(
+            torque_nm * (after.angular_velocity_rads + bodies.angular_velocity_rads)))
+        self.state = after
+        split = self.wall_split_s
+        split["exchange"] += (mapped - started) + (loaded - stepped)
+        split["fluid"] += stepped - mapped
+        split["dem"] += clock() - loaded
 
         report = CouplingStepReport(self.step_index, self.time_s + dt_s, dt_s, n_sub,
                                     force_n, torque_nm, fluid_report)
@@ -160,8 +195,10 @@ class CoupledLoop:
         included); cells without solid get the fluid's default (it is multiplied by alpha_s = 0)."""
         n_cells = self.grid.n_cells
         density = np.asarray(self.dem.body_density_kg_m3, dtype=float)
-        mass = np.bincount(shares.cell_flat, weights=shares.volume_m3 * density[shares.body], minlength=n_cells)
-        volume = np.bincount(shares.cell_flat, weights=shares.volume_m3, minlength=n_cells)
+        # (astype: bincount of no shares, a slab without bodies, is an integer array)
+        mass = np.bincount(shares.cell_flat, weights=shares.volume_m3 * density[shares.body],
+                           minlength=n_cells).astype(float)
+        volume = np.bincount(shares.cell_flat, weights=shares.volume_m3, minlength=n_cells).astype(float)
         if self.static is not None:
             static_volume = self.static.volume_field_m3.reshape(-1)
             mass += static_volume * self.static_density_kg_m3
@@ -176,7 +213,7 @@ class CoupledLoop:
     def state_dict(self):
         """Counters and the fluid state (the DEM's state is saved by the DEM, e.g. O.save)."""
         return {"step_index": np.array(self.step_index), "time_s": np.array(self.time_s),
-                "dem_steps_total": np.array(self.dem_steps_total),
+                "dem_steps_total": np.array(self.dem_steps_total), "fluid_work_j": np.array(self.fluid_work_j),
                 "fluid": self.fluid.state_dict()}
 
     def load_state_dict(self, state):
@@ -187,18 +224,20 @@ class CoupledLoop:
         self.step_index = int(state["step_index"])
         self.time_s = float(state["time_s"])
         self.dem_steps_total = int(state["dem_steps_total"])
+        self.fluid_work_j = float(state.get("fluid_work_j", 0.0))
 
 
 class DemOnFirstRank:
     """The DEM of rank 0 as every rank's loop sees it (module doc).  `dem`: the DEM object on rank 0
     (None on the others); comm: the ranks (an mpi4py communicator or fluid.parallel.SingleRank).
 
-    read() broadcasts rank 0's body state (the other ranks wait for it asleep, so that they leave
-    rank 0's cores to YADE); apply_loads and advance act on rank 0 only; the geometry and the
-    constants are broadcast once."""
+    read() broadcasts rank 0's body state and its stable step (the other ranks wait for it asleep,
+    so that they leave rank 0's cores to YADE), and the geometry whenever bodies entered or left
+    since the last read; apply_loads and advance act on rank 0 only; gravity is broadcast once.
+    Bodies are added and removed on rank 0's DEM object; the other ranks learn of it at the next
+    read()."""
 
-    _CONSTANT = ("member_body", "member_offset_m", "member_radius_m", "body_density_kg_m3", "dt_max_s",
-                 "gravity_m_s2")
+    _GEOMETRY = ("member_body", "member_offset_m", "member_radius_m", "body_density_kg_m3")
 
     def __init__(self, dem, comm=None):
         self.comm = SingleRank() if comm is None else comm
@@ -206,14 +245,24 @@ class DemOnFirstRank:
         if (dem is None) != (self.rank != 0):
             raise ValueError("the DEM must be given on rank 0 and only there")
         self.dem = dem
-        constants = None if dem is None else {key: getattr(dem, key) for key in self._CONSTANT}
-        for key, value in self.comm.bcast(constants, root=0).items():
-            setattr(self, key, value)
+        self.gravity_m_s2 = self.comm.bcast(None if dem is None else dem.gravity_m_s2, root=0)
+        self.geometry_version = None
         self.broadcast_bytes = 0  # per read(), for the cost figures
+        self.read()
 
     def read(self):
         wait_asleep(self.comm)
-        state = self.comm.bcast(None if self.dem is None else self.dem.read(), root=0)
+        dem = self.dem
+        message = None
+        if dem is not None:
+            geometry = None if dem.geometry_version == self.geometry_version else \
+                {key: getattr(dem, key) for key in self._GEOMETRY}
+            message = (dem.read(), dem.dt_max_s, dem.geometry_version, geometry)
+        state, self.dt_max_s, version, geometry = self.comm.bcast(message, root=0)
+        if geometry is not None:
+            for key, value in geometry.items():
+                setattr(self, key, value)
+        self.geometry_version = version
         self.broadcast_bytes = sum(np.asarray(getattr(state, key)).nbytes for key in
                                    ("centre_m", "orientation_wxyz", "velocity_ms", "angular_velocity_rads"))
         return state

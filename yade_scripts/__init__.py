@@ -6,5 +6,11 @@ once, at YADE's import): one thread unless the user asked for more with OMP_NUM_
 `yade -jN`.  More threads than free cores collapses YADE's OpenMP barriers.
 """
 import os
+import sys
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# numba's OpenMP threading layer shares libgomp with YADE: a threaded numba kernel followed by a
+# YADE step crashed the step (docs/yade.md).  Its own pool (workqueue) does not.
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+if "numba" in sys.modules:
+    sys.modules["numba"].config.THREADING_LAYER = os.environ["NUMBA_THREADING_LAYER"]

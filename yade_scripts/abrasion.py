@@ -112,11 +112,13 @@ class AbrasionEngine:
 
     Call `step()` after every O.step().  fragment_material_id: the material a fragment takes
     (a stone's, see invert_builder.release_fragment).  time_steps_s: (dt, dt with fragments); the
-    engine sets O.dt to the second while any fragment is in the scene.  on_removed(sphere
+    engine sets O.dt to the second while any fragment is in the scene, unless `sets_time_step` is
+    False (a coupled run, whose loop sets O.dt from `stable_time_step_s()`).  on_removed(sphere
     indices, fate): called when spheres leave the invert (worn through or fractured), e.g. to take
     them out of the fluid's solid."""
 
-    def __init__(self, invert, params, fragment_material_id, time_steps_s=None, on_removed=None, omega=None):
+    def __init__(self, invert, params, fragment_material_id, time_steps_s=None, on_removed=None, omega=None,
+                 sets_time_step=True):
         if omega is None:
             from yade import O as omega
         if not isinstance(invert, ConcreteInvert):
@@ -134,6 +136,7 @@ class AbrasionEngine:
                                  f"got {time_steps_s!r}")
             time_steps_s = (dt, dt_fragments)
         self.time_steps_s = time_steps_s
+        self.sets_time_step = bool(sets_time_step)
         self.on_removed = on_removed
         n = len(invert.ids)
         self.capacity_j = invert.volume_m3 / params.abrasion_coeff_m3_per_j     # E at gamma_f = 1
@@ -379,9 +382,15 @@ class AbrasionEngine:
         self._n_bodies_seen = -1
         self._sync_time_step()
 
+    def stable_time_step_s(self):
+        """The DEM step stable now: time_steps_s's second while a fragment is in the scene."""
+        if self.time_steps_s is None:
+            raise ValueError("the engine was built without time_steps_s")
+        return self.time_steps_s[1] if self.fragment_alive.any() else self.time_steps_s[0]
+
     def _sync_time_step(self):
-        if self.time_steps_s is not None:
-            self._O.dt = self.time_steps_s[1] if self.fragment_alive.any() else self.time_steps_s[0]
+        if self.time_steps_s is not None and self.sets_time_step:
+            self._O.dt = self.stable_time_step_s()
 
     # ---------- strength ----------
     def strength_pa(self):
