@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TEN_CATE = {"E1": (970.0, 0.373, 0.038), "E2": (965.0, 0.212, 0.060),
             "E3": (962.0, 0.113, 0.091), "E4": (960.0, 0.058, 0.128)}
 SPHERE_DIAMETER_M = 0.015
-SPHERE_DENSITY_KGM3 = 1120.0
+SPHERE_DENSITY_KG_M3 = 1120.0
 G = GRAVITY_M_S2
 
 
@@ -62,7 +62,7 @@ def load_case():
 def simulate(case, run_name, cells_per_diameter, end_time_s):
     rho_f, mu, _ = TEN_CATE[run_name]
     params = apply_overrides(case.Params(), [
-        f"liquid.density_kgm3={rho_f}", f"liquid.viscosity_pas={mu}",
+        f"liquid.density_kg_m3={rho_f}", f"liquid.viscosity_pa_s={mu}",
         f"grid.cells_per_diameter={cells_per_diameter}", f"run.end_time_s={end_time_s}"])
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
@@ -83,7 +83,7 @@ def main():
     print(f"{'run':4} {'D/h':>4} {'max|w| sim':>11} {'u_inf exp':>10} {'SN est':>8} {'sim/exp':>8} {'wall s':>7}")
     for run_name in args.runs.split(","):
         rho_f, mu, u_exp = TEN_CATE[run_name]
-        u_sn = schiller_naumann_terminal_velocity(SPHERE_DIAMETER_M, SPHERE_DENSITY_KGM3, rho_f, mu)
+        u_sn = schiller_naumann_terminal_velocity(SPHERE_DIAMETER_M, SPHERE_DENSITY_KG_M3, rho_f, mu)
         for cells in (float(c) for c in args.cells.split(",")):
             w_max, wall = simulate(case, run_name, cells, args.end_time)
             print(f"{run_name:4} {cells:4.0f} {w_max:11.4f} {u_exp:10.3f} {u_sn:8.4f} {w_max / u_exp:8.3f} "

@@ -23,24 +23,29 @@ Re 100 (6 cells/D).  Cd is reported as
 computed, with the blockage ratio; the validation runs (tests/cases) use the 8 D box, which is
 the blockage correction.
 
+Times are in seconds (`run.end_time_s`); the flow time D/U is 1 s at the defaults (D = 0.01 m,
+U = 0.01 m/s), and the summary gives the end in D/U as well (`time_flow_units`).
+
 Run (Re = 10, 8 cells per diameter, 64 x 32 x 32 cells, 5 D/U: about 2 min on one core; 8 D box:
 64 x 64 x 64 cells, about 3 min at Re 100 for 6 D/U, shared machine):
     /usr/bin/python3 cases/fixed_sphere_drag.py --set flow.reynolds=10 --out DIR
-Output in DIR: params.json; drag.h5 (t, cd, force_x_n); summary.json (final Cd, the
-correlation's, their ratio).
+    mpirun -n 2 /usr/bin/python3 cases/fixed_sphere_drag.py --out DIR   (the box cut into 2 slabs along x)
+Output in DIR: params.json; drag.h5 (t, cd, force_x_n) every `run.output_interval_s`; summary.json
+(final Cd, the correlation's, their ratio).
 """
 import contextlib
 import json
 import math
 import sys
-import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from coupling import exchange
-from coupling.case import parse_case_args, require, require_positive, write_params
+from coupling.case import parse_case_args, require, require_positive
 from coupling.loop import FORCING_RETRACTION_CELLS
+from coupling.simulation import Simulation
 from coupling.timeseries import TimeSeriesFile
 from fluid.boundary import DischargeInflow, FreeOutflow, FreeSlipWall
 from fluid.grid import MacGrid
@@ -56,11 +61,11 @@ def schiller_naumann_cd(reynolds):
 @dataclass(frozen=True)
 class Flow:
     reynolds: float = 10.0               # Re = rho U D / mu; mu follows from it
-    velocity_ms: float = 0.01            # U
-    density_kgm3: float = 1000.0
+    velocity_m_s: float = 0.01           # U
+    density_kg_m3: float = 1000.0
 
     def __post_init__(self):
-        require_positive(self, "reynolds", "velocity_ms", "density_kgm3")
+        require_positive(self, "reynolds", "velocity_m_s", "density_kg_m3")
 
 
 @dataclass(frozen=True)
@@ -84,12 +89,11 @@ class Geometry:
 
 @dataclass(frozen=True)
 class Run:
-    end_time_flow_units: float = 5.0     # in D / U
-    record_every_steps: int = 5
+    end_time_s: float = 5.0              # 5 D/U at the defaults
+    output_interval_s: float = 0.1       # drag.h5 every this much (0.1 D/U at the defaults)
 
     def __post_init__(self):
-        require(self.end_time_flow_units > 0, "end_time_flow_units", "must be > 0", self.end_time_flow_units)
-        require(self.record_every_steps >= 1, "record_every_steps", "must be >= 1", self.record_every_steps)
+        require_positive(self, "end_time_s", "output_interval_s")
 
 
 @dataclass(frozen=True)
@@ -108,15 +112,15 @@ def build(params, comm=None):
     shape = (round(geo.length_diameters * n_d), round(geo.width_diameters * n_d), round(geo.width_diameters * n_d))
     grid = MacGrid((0.0, 0.0, 0.0), (h, h, h), shape)
     width_m = shape[1] * h
-    boundaries = {"x-": DischargeInflow(flow.velocity_ms * width_m * width_m, width_m, vertical_axis=2),
+    boundaries = {"x-": DischargeInflow(flow.velocity_m_s * width_m * width_m, width_m, vertical_axis=2),
                   "x+": FreeOutflow(), "y-": FreeSlipWall(), "y+": FreeSlipWall(),
                   "z-": FreeSlipWall(), "z+": FreeSlipWall()}
-    mu = flow.density_kgm3 * flow.velocity_ms * d / flow.reynolds
-    properties = PhaseProperties(rho_water_kg_m3=flow.density_kgm3, mu_water_Pa_s=mu)
+    mu = flow.density_kg_m3 * flow.velocity_m_s * d / flow.reynolds
+    properties = PhaseProperties(rho_water_kg_m3=flow.density_kg_m3, mu_water_Pa_s=mu)
     fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), properties, decomposition=SlabDecomposition(grid, comm))
     block = fluid.grid
     fluid.set_phi(np.ones(block.shape))
-    u0 = np.full(block.public_shape(0), flow.velocity_ms)
+    u0 = np.full(block.public_shape(0), flow.velocity_m_s)
     fluid.set_velocity(u0, np.zeros(block.public_shape(1)), np.zeros(block.public_shape(2)))
     xgrid = exchange.ExchangeGrid(block.origin_m, block.spacing_m, block.shape)
     centre = np.array([[geo.upstream_diameters * d, 0.5 * width_m, 0.5 * width_m]])
@@ -129,50 +133,52 @@ def build(params, comm=None):
     return fluid, xgrid, alpha_s, u_solid, np.minimum(alpha_forced, alpha_s), shares, centre
 
 
-def run(params, out_dir, comm=None):
-    """Run to end_time_flow_units; the summary (written by rank 0).  comm: None, under mpirun all
-    ranks, else one."""
+def run(params, out_dir, comm=None, quiet=False):
+    """Run to run.end_time_s; the summary (summary.json, written by rank 0).  comm: None, under
+    mpirun all ranks, else one."""
     comm = world() if comm is None else comm
-    writes = comm.rank == 0
-    if writes:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_params(out_dir, params, "fixed_sphere_drag")
-    fluid, xgrid, alpha_s, u_solid, alpha_forced, shares, centre = build(params, comm)
+    sim = Simulation("fixed_sphere_drag", params, out_dir, comm=comm, quiet=quiet)
+    with sim.timed("setup"), sim.aborting_all_ranks():
+        fluid, xgrid, alpha_s, u_solid, alpha_forced, shares, centre = build(params, comm)
     flow, d = params.flow, params.geometry.diameter_m
-    dynamic_pressure_area = 0.5 * flow.density_kgm3 * flow.velocity_ms ** 2 * math.pi * d ** 2 / 4
-    end_time_s = params.run.end_time_flow_units * d / flow.velocity_ms
-    wall_start = time.time()
-    cd = math.nan
-    series_file = TimeSeriesFile(out_dir / "drag.h5", units={"t": "s", "cd": "1", "force_x_n": "N"}) \
-        if writes else contextlib.nullcontext()
-    with series_file as series:
-        step = 0
-        while fluid.time_s < end_time_s:
-            fluid.step(None, alpha_s, u_solid, flow.density_kgm3, alpha_forced=alpha_forced)
+    dynamic_pressure_area = 0.5 * flow.density_kg_m3 * flow.velocity_m_s ** 2 * math.pi * d ** 2 / 4
+    force_x_n = cd = math.nan                      # nothing exchanged before the first step
+    series = None
+
+    def step():
+        nonlocal force_x_n, cd
+        with sim.timed("fluid"):
+            fluid.step(None, alpha_s, u_solid, flow.density_kg_m3, alpha_forced=alpha_forced)
+        with sim.timed("exchange"):
             slab_force, _ = exchange.body_forces_and_torques(fluid.solid_force_density, shares,
                                                              xgrid.cell_volume_m3, centre)
-            force = fluid.decomposition.sum_array(slab_force)
-            cd = force[0, 0] / dynamic_pressure_area
-            step += 1
-            if writes and step % params.run.record_every_steps == 0:
-                series.append(t=fluid.time_s, cd=cd, force_x_n=force[0, 0])
+            force_x_n = fluid.decomposition.sum_array(slab_force)[0, 0]
+        cd = force_x_n / dynamic_pressure_area
+        return fluid.time_s
+
+    def record(time_s):
+        if series is not None and fluid.step_index > 0:    # t = 0: no force exchanged yet
+            with sim.timed("output"):
+                series.append(t=time_s, cd=cd, force_x_n=force_x_n)
+
+    series_file = TimeSeriesFile(Path(out_dir) / "drag.h5", units={"t": "s", "cd": "1", "force_x_n": "N"}) \
+        if sim.writes else contextlib.nullcontext()
+    with series_file as series:
+        sim.every(params.run.output_interval_s, record, "output")
+        sim.run(step, params.run.end_time_s, progress=lambda: {"cd": f"{cd:.4g}"})
     reference = schiller_naumann_cd(flow.reynolds)
     width = params.geometry.width_diameters
-    summary = {"reynolds": flow.reynolds, "cells_per_diameter": params.geometry.cells_per_diameter,
-               "cd": cd, "cd_schiller_naumann": reference, "ratio": cd / reference,
-               "blockage_area_ratio": math.pi / 4 / width ** 2, "steps": fluid.step_index,
-               "time_flow_units": fluid.time_s * flow.velocity_ms / d, "ranks": comm.size,
-               "wall_s": time.time() - wall_start}
-    if writes:
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return sim.finish({"reynolds": flow.reynolds, "cells_per_diameter": params.geometry.cells_per_diameter,
+                       "cd": cd, "cd_schiller_naumann": reference, "ratio": cd / reference,
+                       "blockage_area_ratio": math.pi / 4 / width ** 2,
+                       "time_flow_units": fluid.time_s * flow.velocity_m_s / d})
 
 
 def main(argv):
     params, out_dir = parse_case_args(Params(), argv, __doc__, default_out="runs/fixed_sphere_drag")
     summary = run(params, out_dir)
     if world().rank == 0:
-        print(json.dumps(summary))
+        print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}))
 
 
 if __name__ == "__main__":

@@ -24,14 +24,15 @@ sphere and the floor falls below `run.stop_gap_cells` cells: closer than that, t
 film is not resolved and the sphere would touch the DEM floor.
 
 Run (E4, 8 cells per diameter, 56 x 56 x 88 cells, ~200 coupling steps: 8.6 min on one core):
-    yade -x cases/settling_sphere.py --set sphere.diameter_m=0.015 --set sphere.density_kgm3=1120 \
-        --set liquid.density_kgm3=960 --set liquid.viscosity_pas=0.058 --set box.size_m=0.1,0.1,0.16 \
+    yade -x cases/settling_sphere.py --set sphere.diameter_m=0.015 --set sphere.density_kg_m3=1120 \
+        --set liquid.density_kg_m3=960 --set liquid.viscosity_pa_s=0.058 --set box.size_m=0.1,0.1,0.16 \
         --set release.height_m=0.1275 --set grid.cells_per_diameter=8 --set run.end_time_s=1.6 --out DIR
     /usr/bin/python3 cases/settling_sphere.py --help     (every parameter and its default)
 Under `mpirun -n N` the same command cuts the liquid into N slabs along x (fluid/parallel.py); the
 sphere's DEM runs on rank 0, which alone writes the output.
 Output in DIR: params.json; sphere.h5 with t (s), z (centre height above the floor, m), w (vertical
-velocity, m/s, negative downward), force_z_n (vertical fluid force, N); summary.json.
+velocity, m/s, negative downward), force_z_n (vertical fluid force, N), every coupling step;
+summary.json (`stopped` says whether the sphere reached the floor or the clock run.end_time_s).
 """
 from yade_scripts.launcher import leave_yade_launcher
 
@@ -41,8 +42,8 @@ import contextlib
 import json
 import math
 import sys
-import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -53,9 +54,9 @@ from yade.wrapper import (Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMa
                           Ip2_FrictMat_FrictMat_FrictPhys, Law2_ScGeom_FrictPhys_CundallStrack,
                           NewtonIntegrator)
 
-from coupling.case import parse_case_args, require, require_positive, write_params
+from coupling.case import parse_case_args, require, require_positive
 from coupling.loop import CoupledLoop, DemOnFirstRank
-from coupling.progress import ProgressLog
+from coupling.simulation import Simulation
 from coupling.timeseries import TimeSeriesFile
 from fluid.boundary import NoSlipWall
 from fluid.constants import GRAVITY_M_S2
@@ -71,20 +72,20 @@ from yade_scripts.dem_driver import YadeDem
 @dataclass(frozen=True)
 class Sphere:
     diameter_m: float = 0.015            # ten Cate et al. (2002)
-    density_kgm3: float = 1120.0         # ten Cate et al. (2002)
+    density_kg_m3: float = 1120.0        # ten Cate et al. (2002)
     young_pa: float = 1.0e7              # contact with the DEM walls only (the run stops before)
 
     def __post_init__(self):
-        require_positive(self, "diameter_m", "density_kgm3", "young_pa")
+        require_positive(self, "diameter_m", "density_kg_m3", "young_pa")
 
 
 @dataclass(frozen=True)
 class Liquid:
-    density_kgm3: float = 960.0          # E4
-    viscosity_pas: float = 0.058         # E4
+    density_kg_m3: float = 960.0         # E4
+    viscosity_pa_s: float = 0.058        # E4
 
     def __post_init__(self):
-        require_positive(self, "density_kgm3", "viscosity_pas")
+        require_positive(self, "density_kg_m3", "viscosity_pa_s")
 
 
 @dataclass(frozen=True)
@@ -163,9 +164,9 @@ def build_fluid(params, comm=None):
     spacing = tuple(size / n for size, n in zip(params.box.size_m, shape))
     grid = MacGrid((0.0, 0.0, 0.0), spacing, shape)
     walls = {face: NoSlipWall() for face in ("x-", "x+", "y-", "y+", "z-", "z+")}
-    properties = PhaseProperties(rho_water_kg_m3=params.liquid.density_kgm3,
-                                 mu_water_Pa_s=params.liquid.viscosity_pas,
-                                 rho_solid_kg_m3=params.sphere.density_kgm3)
+    properties = PhaseProperties(rho_water_kg_m3=params.liquid.density_kg_m3,
+                                 mu_water_Pa_s=params.liquid.viscosity_pa_s,
+                                 rho_solid_kg_m3=params.sphere.density_kg_m3)
     fluid = FluidSolver(grid, walls, (0.0, 0.0, -GRAVITY_M_S2), properties,
                         decomposition=SlabDecomposition(grid, comm))
     fluid.set_phi(np.ones(fluid.grid.shape))
@@ -176,7 +177,7 @@ def build_dem(params):
     """One sphere at rest on the box's vertical axis, inside six DEM walls (the box)."""
     O.reset()
     material = O.materials.append(FrictMat(young=params.sphere.young_pa, poisson=0.3,
-                                           density=params.sphere.density_kgm3, frictionAngle=0.3))
+                                           density=params.sphere.density_kg_m3, frictionAngle=0.3))
     lx, ly, lz = params.box.size_m
     sphere_id = O.bodies.append(utils.sphere((0.5 * lx, 0.5 * ly, params.release.height_m),
                                              0.5 * params.sphere.diameter_m, material=material))
@@ -198,52 +199,51 @@ def build_dem(params):
 # Run
 # ----------------------------------------------------------------------------------------------
 def run(params, out_dir, quiet=False, comm=None):
-    """Settle the sphere; returns the summary dict (also written to summary.json by rank 0).
+    """Settle the sphere; returns the summary (also written to summary.json by rank 0).
     comm: the ranks the liquid is cut over (None: under mpirun all of them, else one)."""
     comm = world() if comm is None else comm
-    writes = comm.rank == 0
-    if writes:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_params(out_dir, params, "settling_sphere")
-    fluid = build_fluid(params, comm)
-    dem = DemOnFirstRank(build_dem(params) if comm.rank == 0 else None, comm)
-    loop = CoupledLoop(fluid, dem, dt_max_s=params.run.dt_max_s)
+    sim = Simulation("settling_sphere", params, out_dir, comm=comm, quiet=quiet)
+    with sim.timed("setup"), sim.aborting_all_ranks():
+        fluid = build_fluid(params, comm)
+        dem = DemOnFirstRank(build_dem(params) if comm.rank == 0 else None, comm)
+        loop = CoupledLoop(fluid, dem, dt_max_s=params.run.dt_max_s)
+        at_rest = dem.read()
     radius = 0.5 * params.sphere.diameter_m
     stop_gap_m = params.run.stop_gap_cells * fluid.grid.spacing_m[2]
-    progress = ProgressLog(params.run.end_time_s) if writes and not quiet else None
-    units = {"t": "s", "z": "m", "w": "m/s", "force_z_n": "N"}
-    wall_start = time.time()
-    reason = "end_time_s reached"
-    series_file = TimeSeriesFile(out_dir / "sphere.h5", parameters={"case": "settling_sphere"}, units=units) \
-        if writes else contextlib.nullcontext()
-    with series_file as series:
+    z_m, w_m_s, dt_s = at_rest.centre_m[0, 2], at_rest.velocity_ms[0, 2], math.nan
+    series = None
+
+    def step():
+        nonlocal z_m, w_m_s, dt_s
+        report = loop.step()
         state = dem.read()
-        if writes:
-            series.append(t=0.0, z=state.centre_m[0, 2], w=state.velocity_ms[0, 2], force_z_n=0.0)
-        while loop.time_s < params.run.end_time_s * (1 - 1e-12):
-            report = loop.step()
-            state = dem.read()
-            z_m, w_ms = state.centre_m[0, 2], state.velocity_ms[0, 2]
-            if writes:
-                series.append(t=report.time_s, z=z_m, w=w_ms, force_z_n=report.force_n[0, 2])
-            if progress is not None:
-                progress.report(report.time_s, z_m=z_m, w_ms=w_ms, dt_s=report.dt_s)
-            if z_m - radius < stop_gap_m:
-                reason = f"gap to the floor below {params.run.stop_gap_cells} cells"
-                break
-    summary = {"stopped": reason, "time_s": loop.time_s, "coupling_steps": loop.step_index,
-               "dem_steps": loop.dem_steps_total, "grid_shape": list(fluid.global_grid.shape),
-               "grid_spacing_m": list(fluid.grid.spacing_m), "ranks": comm.size, "wall_s": time.time() - wall_start}
-    if writes:
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+        z_m, w_m_s, dt_s = state.centre_m[0, 2], state.velocity_ms[0, 2], report.dt_s
+        if series is not None:
+            with sim.timed("output"):
+                series.append(t=report.time_s, z=z_m, w=w_m_s, force_z_n=report.force_n[0, 2])
+        if z_m - radius < stop_gap_m:               # the DEM state every rank reads (DemOnFirstRank)
+            sim.stop(f"gap to the floor below {params.run.stop_gap_cells} cells")
+        return report.time_s
+
+    units = {"t": "s", "z": "m", "w": "m/s", "force_z_n": "N"}
+    series_file = TimeSeriesFile(Path(out_dir) / "sphere.h5", parameters={"case": "settling_sphere"}, units=units) \
+        if sim.writes else contextlib.nullcontext()
+    with series_file as series:
+        if series is not None:
+            series.append(t=0.0, z=z_m, w=w_m_s, force_z_n=0.0)
+        sim.run(step, params.run.end_time_s, progress=lambda: {"z_m": f"{z_m:.5f}", "w_m_s": f"{w_m_s:.5f}",
+                                                               "dt_s": f"{dt_s:.3g}"})
+    for part, seconds in loop.wall_split_s.items():     # fluid, exchange, dem: the coupled step's parts
+        sim.add_wall_time(part, seconds)
+    return sim.finish({"coupling_steps": loop.step_index, "dem_steps": loop.dem_steps_total,
+                       "grid_shape": list(fluid.global_grid.shape), "grid_spacing_m": list(fluid.grid.spacing_m)})
 
 
 def main(argv):
     params, out_dir = parse_case_args(Params(), argv, __doc__, default_out="runs/settling_sphere")
     summary = run(params, out_dir)
     if world().rank == 0:
-        print(json.dumps(summary))
+        print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}))
 
 
 if __name__ == "__main__":

@@ -18,9 +18,11 @@ project's (invert_builder: stiff bonds, inertia factor, dynamic skin, lattice da
 Run (about 10 s on one core):
     yade -x cases/static_vs_moving.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/static_vs_moving.py --help
-Output in DIR: params.json and summary.json = {settle, static, moving: {abraded_volume_m3,
-lost_energy_j (what the contacts lost, raw), booked_energy_j (times beta, on the concrete),
-simulated_time_s}, c_w_m3_per_j, beta}.
+    mpirun -n N /usr/bin/python3 cases/static_vs_moving.py ...   (DEM only: rank 0 runs it, the others wait)
+It runs under the driver (coupling/simulation.py), one phase per step.  Output in DIR: params.json
+and summary.json (both with the run's provenance) = {settle, static, moving: {abraded_volume_m3,
+lost_energy_j (what the contacts lost, raw), booked_energy_j (half beta times that, on the
+concrete), simulated_time_s}, dem_steps, c_w_m3_per_j, beta, and the driver's figures}.
 """
 from yade_scripts.launcher import leave_yade_launcher
 
@@ -36,7 +38,8 @@ from dataclasses import dataclass, field
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
-from coupling.case import parse_case_args, require, require_positive, write_params, write_summary
+from coupling.case import parse_case_args, require, require_positive
+from coupling.simulation import Simulation, run_on_first_rank
 from yade_scripts import abrasion, gravel, materials
 from yade_scripts.invert_builder import InvertSection, build_invert
 from fluid.constants import GRAVITY_M_S2
@@ -139,31 +142,58 @@ def build(p):
     return engine, stones
 
 
-def phase(engine, n_steps):
-    """Run n_steps; return what the engine booked during them."""
-    before = (engine.lost_energy_j, engine.booked_energy_total_j(), engine.abraded_volume_m3())
-    t0 = O.time
-    for _ in range(n_steps):
-        O.step()
-        engine.step()
-    return dict(lost_energy_j=engine.lost_energy_j - before[0], booked_energy_j=engine.booked_energy_total_j() - before[1],
-                abraded_volume_m3=engine.abraded_volume_m3() - before[2], simulated_time_s=O.time - t0)
+class Phases:
+    """The driver's step: each call runs the next phase, settle, static, moving (run.settle_steps,
+    run.phase_steps, run.phase_steps DEM steps: YADE's, then the engine's on the step just taken),
+    and keeps what the engine booked during it.  The moving phase starts by giving every stone
+    run.moving_speed_m_s along x.  After the moving phase it stops the run: the phases are counted
+    in DEM steps, and end_time_s (their end at the present DEM step) only sizes the progress line."""
+
+    def __init__(self, p, engine, stones, stop):
+        self.engine, self.stones, self.speed_m_s, self.stop = engine, stones, p.run.moving_speed_m_s, stop
+        self.plan = [("settle", p.run.settle_steps), ("static", p.run.phase_steps), ("moving", p.run.phase_steps)]
+        self.booked = {}
+        self.end_time_s = O.time + O.dt * sum(n for _, n in self.plan)
+
+    def __call__(self):
+        name, n_steps = self.plan[len(self.booked)]
+        if name == "moving":
+            for stone_id in self.stones:
+                O.bodies[stone_id].state.vel = (self.speed_m_s, 0.0, 0.0)
+        engine = self.engine
+        before = (engine.lost_energy_j, engine.booked_energy_total_j(), engine.abraded_volume_m3())
+        t0 = O.time
+        for _ in range(n_steps):
+            O.step()
+            engine.step()
+        self.booked[name] = dict(
+            lost_energy_j=engine.lost_energy_j - before[0], booked_energy_j=engine.booked_energy_total_j() - before[1],
+            abraded_volume_m3=engine.abraded_volume_m3() - before[2], simulated_time_s=O.time - t0)
+        if len(self.booked) == len(self.plan):
+            self.stop("settle, static and moving phases done")
+        return O.time
+
+    def progress(self):
+        return {"phase_done": next(reversed(self.booked)),
+                "booked": f"{self.engine.booked_energy_total_j():.4g} J"} if self.booked else {}
 
 
 def main(argv):
     p, out_dir = parse_case_args(StaticVsMoving(), argv, __doc__, default_out="runs/static_vs_moving")
-    write_params(out_dir, p, "static_vs_moving")
-    engine, stones = build(p)
-    settle = phase(engine, p.run.settle_steps)
-    static = phase(engine, p.run.phase_steps)
-    for stone_id in stones:
-        O.bodies[stone_id].state.vel = (p.run.moving_speed_m_s, 0.0, 0.0)
-    moving = phase(engine, p.run.phase_steps)
-    summary = dict(settle=settle, static=static, moving=moving, c_w_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
-                   beta=p.abrasion.acceleration_beta)
-    write_summary(out_dir, summary)
-    print(json.dumps(summary, indent=2))
+    sim = Simulation("static_vs_moving", p, out_dir)
+    with sim.timed("setup"):
+        engine, stones = build(p)
+    phases = Phases(p, engine, stones, sim.stop)
+
+    def timed_phase():
+        with sim.timed("dem"):
+            return phases()
+
+    sim.run(timed_phase, phases.end_time_s, progress=phases.progress)
+    summary = sim.finish(dict(phases.booked, dem_steps=O.iter, c_w_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
+                              beta=p.abrasion.acceleration_beta))
+    print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}, indent=2))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    run_on_first_rank(main, sys.argv[1:])      # under mpirun: rank 0 runs the case, the others wait asleep

@@ -20,17 +20,19 @@ the wear reaches the lowest layer (the bottom of the concrete modelled).
 Run (about 7 minutes on one core of this 2-core machine; it stops once the wear reaches the lowest layer):
     yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/wear_strip.py --help            (every parameter and its default)
-Output in DIR: params.json; series.h5 (time series with units: maximum and centre-line depth,
-worn and fractured volume, the plan-view depth map on map_cell_m cells and the depth along the
-centre line); gravel.pvd and concrete.pvd (ParaView: Point Gaussian scaled by radius_m; the
-concrete carries gamma_f); summary.json.
+    mpirun -n N /usr/bin/python3 cases/wear_strip.py ...   (DEM only: rank 0 runs it, the others wait asleep)
+It runs under the driver (coupling/simulation.py): the step is a block of DEM steps up to the next
+output time.  Output in DIR: params.json (with the run's provenance); series.h5 (time series with
+units: maximum and centre-line depth, worn and fractured volume, the plan-view depth map on
+map_cell_m cells and the depth along the centre line); gravel.pvd and concrete.pvd (ParaView:
+Point Gaussian scaled by radius_m; the concrete carries gamma_f); summary.json (`stopped` says
+whether the end time or the lowest layer ended the run).
 """
 from yade_scripts.launcher import leave_yade_launcher
 
 leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/bin/python3
 
 import sys
-import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -38,8 +40,8 @@ import numpy as np
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O
 
-from coupling.case import parse_case_args, require, require_positive, write_params, write_summary
-from coupling.progress import ProgressLog
+from coupling.case import parse_case_args, require, require_positive
+from coupling.simulation import Simulation, run_on_first_rank
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
 from yade_scripts import gravel as gravel_lib
@@ -142,74 +144,128 @@ class Fragments:
 
 
 # ----------------------------------------------------------------------------------------------
+# Gauges
+# ----------------------------------------------------------------------------------------------
+SERIES_UNITS = {
+    "time_s": "s", "max_depth_m": "m", "centre_line_depth_m": "m", "max_layers_worn": "-",
+    "worn_volume_m3": "m3", "fractured_volume_m3": "m3", "booked_energy_j": "J",
+    "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m", "centre_line_depth_profile_m": "m"}
+
+
+class Gauges:
+    """What the patch records at each output time: the depth map and its centre line, the worn and
+    fractured totals (series.h5), the stones and the concrete (gravel.pvd, concrete.pvd)."""
+
+    def __init__(self, p, engine, stones, length_m, width_m, out_dir):
+        self.engine, self.stones = engine, stones
+        cell = p.abrasion.map_cell_m
+        self.x_edges = np.linspace(0.0, length_m, max(1, round(length_m / cell)) + 1)
+        self.y_edges = np.linspace(0.0, width_m, max(1, round(width_m / cell)) + 1)
+        self.centre_row = np.argmin(np.abs(0.5 * (self.y_edges[1:] + self.y_edges[:-1]) - 0.5 * width_m))
+        self.series = TimeSeriesFile(out_dir / "series.h5", parameters=asdict(p), units=SERIES_UNITS,
+                                     attributes={"map_x_edges_m": self.x_edges, "map_y_edges_m": self.y_edges})
+        self.gravel_frames, self.concrete_frames = VtuSeries(out_dir, "gravel"), VtuSeries(out_dir, "concrete")
+        self.time_s = None        # of the last record
+        self.depth_m = None       # the last record's depth map
+
+    def record(self, time_s):
+        engine = self.engine
+        depth = engine.abrasion_depth_m(self.x_edges, self.y_edges)
+        s = engine.summary()
+        self.series.append(time_s=time_s, max_depth_m=depth.max(), centre_line_depth_m=depth[:, self.centre_row].mean(),
+                           max_layers_worn=self.layers_worn(), worn_volume_m3=s["worn_volume_m3"],
+                           fractured_volume_m3=s["fractured_volume_m3"], booked_energy_j=s["booked_energy_j"],
+                           worn_through_spheres=s["worn_through_spheres"], fractured_spheres=s["fractured_spheres"],
+                           depth_map_m=depth, centre_line_depth_profile_m=depth[:, self.centre_row])
+        self.gravel_frames.write(time_s, *stone_frame(self.stones))
+        self.concrete_frames.write(time_s, *concrete_frame(engine))
+        self.time_s, self.depth_m = time_s, depth
+
+    def layers_worn(self):
+        return int(invert_scene.lattice_columns_worn(self.engine).max())
+
+    def progress(self):
+        """The progress line's quantities, from the last record (the steps end at output times)."""
+        s = self.engine.summary()
+        return dict(max_depth=f"{1e3 * self.depth_m.max():.1f} mm", layers_worn=self.layers_worn(),
+                    worn=s["worn_through_spheres"], fractured=s["fractured_spheres"])
+
+    def close(self):
+        self.series.close()
+
+
+# ----------------------------------------------------------------------------------------------
 # Run
 # ----------------------------------------------------------------------------------------------
+class DemBlock:
+    """The driver's step: DEM steps (YADE's, then the abrasion engine's and the water's pull on the
+    step just taken) up to the next output time or the end, the fragments' drift every 100 steps."""
+
+    FRAGMENT_PERIOD_STEPS = 100
+
+    def __init__(self, engine, pull, fragments, output_interval_s, end_time_s):
+        self.engine, self.pull, self.fragments = engine, pull, fragments
+        self.output_interval_s, self.end_time_s = output_interval_s, end_time_s
+        self.next_output_s = output_interval_s
+
+    def __call__(self):
+        # the block ends where the driver's schedule and end (both to 1e-12 relative) see it arrive
+        target_s = min(self.next_output_s, self.end_time_s) * (1 - 1e-12)
+        while O.time < target_s:
+            O.step()
+            self.engine.step()
+            self.pull.step()
+            if O.iter % self.FRAGMENT_PERIOD_STEPS == 0:
+                self.fragments.update()
+        while self.next_output_s <= O.time * (1 + 1e-12) + 1e-15:
+            self.next_output_s += self.output_interval_s
+        return O.time
+
+
 def main(argv):
     p, out_dir = parse_case_args(WearStripCase(), argv, __doc__, default_out="runs/wear_strip")
     rng = np.random.default_rng(p.run.seed)
-    wall_start = time.perf_counter()
-    engine, stones, pull, length, width = build_scene(p, rng)
+    sim = Simulation("wear_strip", p, out_dir, seeds={"run.seed": p.run.seed})
+    with sim.timed("setup"):
+        engine, stones, pull, length, width = build_scene(p, rng)
+        fragments = Fragments(engine, pull, length, p.concrete.density_kg_m3)
+        gauges = Gauges(p, engine, stones, length, width, out_dir)
     invert = engine.invert
-    fragments = Fragments(engine, pull, length, p.concrete.density_kg_m3)
-    cell = p.abrasion.map_cell_m
-    x_edges = np.linspace(0.0, length, max(1, round(length / cell)) + 1)
-    y_edges = np.linspace(0.0, width, max(1, round(width / cell)) + 1)
-    centre_row = np.argmin(np.abs(0.5 * (y_edges[1:] + y_edges[:-1]) - 0.5 * width))
-    write_params(out_dir, p, "wear_strip")
     print(f"wear_strip: {length:g} m x {width:g} m patch, {len(invert.ids)} concrete spheres "
           f"({int(invert.dynamic.sum())} dynamic), {len(invert.bond_pairs)} bonds; {len(stones)} stones; "
-          f"DEM dt = {O.dt:.3g} s ({engine.time_steps_s[1]:.3g} s with fragments); beta = {p.abrasion.beta:g}; "
+          f"DEM dt = {O.dt:.3g} s ({engine.time_steps_s[1]:.3g} s with fragments); beta = {p.abrasion.acceleration_beta:g}; "
           f"OMP threads {O.numThreads}", flush=True)
-    series = TimeSeriesFile(out_dir / "series.h5", parameters=asdict(p), units={
-        "time_s": "s", "max_depth_m": "m", "centre_line_depth_m": "m", "max_layers_worn": "-",
-        "worn_volume_m3": "m3", "fractured_volume_m3": "m3", "booked_energy_j": "J",
-        "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m", "centre_line_depth_profile_m": "m"},
-        attributes={"map_x_edges_m": x_edges, "map_y_edges_m": y_edges})
-    gravel_frames, concrete_frames = VtuSeries(out_dir, "gravel"), VtuSeries(out_dir, "concrete")
-    progress = ProgressLog(p.run.end_time_s)
 
-    def record():
-        depth = engine.abrasion_depth_m(x_edges, y_edges)
-        s = engine.summary()
-        layers = int(invert_scene.lattice_columns_worn(engine).max())
-        series.append(time_s=O.time, max_depth_m=depth.max(), centre_line_depth_m=depth[:, centre_row].mean(),
-                      max_layers_worn=layers, worn_volume_m3=s["worn_volume_m3"],
-                      fractured_volume_m3=s["fractured_volume_m3"], booked_energy_j=s["booked_energy_j"],
-                      worn_through_spheres=s["worn_through_spheres"], fractured_spheres=s["fractured_spheres"],
-                      depth_map_m=depth, centre_line_depth_profile_m=depth[:, centre_row])
-        gravel_frames.write(O.time, *stone_frame(stones))
-        concrete_frames.write(O.time, *concrete_frame(engine))
-        progress.report(O.time, force=O.iter == 0, max_depth=f"{1e3 * depth.max():.1f} mm",
-                        layers_worn=layers, worn=s["worn_through_spheres"], fractured=s["fractured_spheres"])
-        return depth
+    def record(time_s):
+        with sim.timed("output"):
+            gauges.record(time_s)
 
-    record()
-    next_output_s = p.run.output_interval_s
-    stepping_wall_s = 0.0
-    stop_reason = "end time"
-    while O.time < p.run.end_time_s - 1e-12:
+    def foundation_guard(time_s):
+        """At each output time, after the record: once a sphere of the lowest layer is gone, the wear
+        has gone through the concrete modelled, and the run ends there."""
         if engine.foundation_spheres_gone():
-            stop_reason = "the wear reached the bottom of the modelled concrete (raise strip.layers to go on)"
-            print(f"wear_strip: stopping at {O.time:.3f} s: {stop_reason}", flush=True)
-            break
-        started = time.perf_counter()
-        while O.time < min(next_output_s, p.run.end_time_s) - 1e-12:
-            O.step()
-            engine.step()
-            pull.step()
-            if O.iter % 100 == 0:
-                fragments.update()
-        stepping_wall_s += time.perf_counter() - started
-        next_output_s += p.run.output_interval_s
-        depth = record()
-    series.close()
+            sim.stop("the wear reached the bottom of the modelled concrete (raise strip.layers to go on)")
+            print(f"wear_strip: stopping at {time_s:.3f} s: {sim.stopped}", flush=True)
+
+    step = DemBlock(engine, pull, fragments, p.run.output_interval_s, p.run.end_time_s)
+
+    def timed_step():
+        with sim.timed("dem"):
+            return step()
+
+    sim.every(p.run.output_interval_s, record, "output")
+    sim.every(p.run.output_interval_s, foundation_guard, "foundation guard")
+    sim.run(timed_step, p.run.end_time_s, progress=gauges.progress)
+    if gauges.time_s != sim.time_s:      # an end between two output times
+        record(sim.time_s)
+    gauges.close()
 
     s = engine.summary()
-    summary = {
-        "case": "wear_strip", "stopped_by": stop_reason, "simulated_time_s": O.time, "dem_steps": O.iter,
-        "wall_time_s": time.perf_counter() - wall_start, "dem_wall_time_s": stepping_wall_s, "omp_threads": O.numThreads,
-        "sphere_diameter_m": p.concrete.sphere_diameter_m, "beta": p.abrasion.beta,
-        "c_w_m3_per_j": p.abrasion.c_w_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,
+    depth = gauges.depth_m
+    summary = sim.finish({
+        "dem_steps": O.iter,
+        "sphere_diameter_m": p.concrete.sphere_diameter_m, "beta": p.abrasion.acceleration_beta,
+        "c_w_m3_per_j": p.abrasion.abrasion_coeff_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,
         "stones": len(stones), "concrete_spheres": len(invert.ids),
         "lost_energy_j": s["lost_energy_j"], "booked_energy_j": s["booked_energy_j"],
         "excluded_energy_j": s["excluded_energy_j"],
@@ -217,19 +273,18 @@ def main(argv):
         "abraded_volume_m3": s["abraded_volume_m3"],
         "worn_through_spheres": s["worn_through_spheres"], "fractured_spheres": s["fractured_spheres"],
         "fragments_carried_off": fragments.carried_off, "bonds_broken_by_load": s["bonds_broken_by_load"],
-        "max_depth_m": float(depth.max()), "centre_line_depth_m": float(depth[:, centre_row].mean()),
-        "centre_line_depth_profile_m": depth[:, centre_row].tolist(),
-        "max_layers_worn": int(invert_scene.lattice_columns_worn(engine).max()),
+        "max_depth_m": float(depth.max()), "centre_line_depth_m": float(depth[:, gauges.centre_row].mean()),
+        "centre_line_depth_profile_m": depth[:, gauges.centre_row].tolist(),
+        "max_layers_worn": gauges.layers_worn(),
         "energy_budget_j": invert_scene.energy_budget_j(engine),
-    }
-    write_summary(out_dir, summary)
-    print(f"wear_strip: done. {O.time:.3f} s simulated in {O.iter} DEM steps, wall {summary['wall_time_s']:.0f} s; "
+    })
+    print(f"wear_strip: done. {sim.time_s:.3f} s simulated in {O.iter} DEM steps, wall {summary['wall_time_s']:.0f} s; "
           f"max depth {1e3 * summary['max_depth_m']:.1f} mm ({summary['max_layers_worn']} layers worn), "
           f"{summary['worn_through_spheres']} spheres worn through, {summary['fractured_spheres']} fractured; "
-          f"worn {summary['worn_volume_m3']:.3g} m3 = C_w x booked {p.abrasion.c_w_m3_per_j * summary['booked_energy_j']:.3g} m3. "
+          f"worn {summary['worn_volume_m3']:.3g} m3 = C_w x booked {p.abrasion.abrasion_coeff_m3_per_j * summary['booked_energy_j']:.3g} m3. "
           f"Results in {out_dir}/", flush=True)
     return summary
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    run_on_first_rank(main, sys.argv[1:])      # under mpirun: rank 0 runs the case, the others wait asleep

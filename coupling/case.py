@@ -27,7 +27,6 @@ import sys
 import typing
 from pathlib import Path
 
-from fluid.parallel import import_mpi, launched_ranks, wait_asleep
 
 
 class CaseArgumentError(ValueError):
@@ -151,40 +150,30 @@ def _lookup(params, dotted):
     return params
 
 
-def write_params(out_dir, params, case_name):
-    """Record the resolved parameters beside the results (params.json)."""
+def _json_value(value):
+    """numpy scalars and arrays as JSON numbers and lists."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _write_json(path, record):
+    """Atomically: a reader never sees half of the file."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2, default=_json_value) + "\n")
+    tmp.replace(path)
+
+
+def write_params(out_dir, params, case_name, provenance=None):
+    """Record the resolved parameters beside the results (params.json), with the run's provenance."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     record = {"case": case_name, "argv": sys.argv, "parameters": dataclasses.asdict(params)}
-    tmp = out_dir / "params.json.tmp"
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    tmp.replace(out_dir / "params.json")
+    if provenance is not None:
+        record["provenance"] = provenance
+    _write_json(out_dir / "params.json", record)
 
 
 def write_summary(out_dir, summary):
-    """Write the run's figures to out_dir/summary.json atomically (a reader never sees half of it)."""
-    tmp = Path(out_dir) / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(Path(out_dir) / "summary.json")
-
-
-class FirstRankOnly:
-    """For a case that runs on one rank (nothing of it is decomposed yet): under mpirun, rank 0 runs
-    it and the other ranks wait, asleep (a polled non-blocking barrier: a blocking MPI barrier spins and
-    would take a core from rank 0), until it is done, then return.  Use as `with FirstRankOnly() as runs:`
-    and run the case only `if runs`."""
-
-    def __enter__(self):
-        self.rank, self.size = launched_ranks()
-        if self.size > 1 and self.rank > 0:
-            self._barrier()
-        return self.rank == 0
-
-    def __exit__(self, *exc):
-        if self.size > 1 and self.rank == 0:
-            self._barrier()
-        return False
-
-    @staticmethod
-    def _barrier():
-        wait_asleep(import_mpi().COMM_WORLD, poll_s=0.05)   # the wait lasts the whole run
+    """Write the run's figures to out_dir/summary.json."""
+    _write_json(Path(out_dir) / "summary.json", summary)

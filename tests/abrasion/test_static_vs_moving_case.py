@@ -27,7 +27,25 @@ def test_case_writes_a_summary_where_only_moving_gravel_abrades(tmp_path):
         abs(moving["booked_energy_j"] / (0.5 * summary["beta"] * moving["lost_energy_j"]) - 1) < 1e-12
     assert abs(static["booked_energy_j"]) < 1e-4 * moving["booked_energy_j"]
     assert abs(static["abraded_volume_m3"]) < 1e-4 * moving["abraded_volume_m3"]
-    assert (tmp_path / "params.json").exists()
+    assert summary["stopped"] == "settle, static and moving phases done" and summary["dem_steps"] == 3 * 4000
+    assert json.loads((tmp_path / "params.json").read_text())["provenance"] == summary["provenance"]
+
+
+def test_under_mpirun_rank_0_runs_it_alone(tmp_path):
+    """DEM only: under mpirun -n 2 rank 0 runs the case (the other waits), with the serial run's figures."""
+    env = dict(os.environ, PYTHONPATH=ROOT, OMP_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1",
+               OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    short = ["--set", "run.settle_steps=300", "--set", "run.phase_steps=300"]
+    case = os.path.join(ROOT, "cases", "static_vs_moving.py")
+    summaries = {}
+    for name, launcher in (("serial", []), ("ranks2", ["mpirun", "--oversubscribe", "-n", "2"])):
+        done = subprocess.run([*launcher, "/usr/bin/python3", case, *short, "--out", str(tmp_path / name)], env=env,
+                              cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert done.stdout.count('"settle"') == 1          # one rank printed the summary
+        summaries[name] = json.loads((tmp_path / name / "summary.json").read_text())
+    for phase in ("settle", "static", "moving"):
+        assert summaries["ranks2"][phase] == summaries["serial"][phase]
 
 
 def test_case_rejects_an_unknown_parameter(tmp_path):

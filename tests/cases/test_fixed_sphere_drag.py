@@ -54,9 +54,10 @@ _spec.loader.exec_module(drag_case)
         strict=True)),
 ])
 def test_drag_coefficient(tmp_path, reynolds, cells_per_diameter, flow_units):
-    params = apply_overrides(drag_case.Params(), [f"flow.reynolds={reynolds}",
-                                                  f"geometry.cells_per_diameter={cells_per_diameter}",
-                                                  "geometry.width_diameters=8",
-                                                  f"run.end_time_flow_units={flow_units}"])
+    defaults = drag_case.Params()
+    end_time_s = flow_units * defaults.geometry.diameter_m / defaults.flow.velocity_m_s    # flow_units in D/U
+    params = apply_overrides(defaults, [f"flow.reynolds={reynolds}",
+                                        f"geometry.cells_per_diameter={cells_per_diameter}",
+                                        "geometry.width_diameters=8", f"run.end_time_s={end_time_s!r}"])
     summary = drag_case.run(params, tmp_path)
     assert summary["cd"] == pytest.approx(summary["cd_schiller_naumann"], rel=0.10)

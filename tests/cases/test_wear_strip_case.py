@@ -43,13 +43,27 @@ def _check_outputs(out_dir, summary):
     assert (out_dir / "concrete.pvd").exists() and (out_dir / "gravel.pvd").exists()
 
 
+SMALL_PATCH = ("strip.length_m=0.3", "strip.width_m=0.2", "run.end_time_s=0.25", "stream.stone_volume_per_bed_area_m=0.01")
+
+
 def test_short_wear_strip_writes_what_it_promises(tmp_path):
     """A small patch and a short run (the stones land and slide; wear has begun)."""
     out_dir = tmp_path / "run"
-    summary = _run(out_dir, "strip.length_m=0.3", "strip.width_m=0.2", "strip.layers=4", "run.end_time_s=0.25",
-                   "stream.stone_volume_per_bed_area_m=0.01")
+    summary = _run(out_dir, *SMALL_PATCH, "strip.layers=4")
     _check_outputs(out_dir, summary)
     assert summary["booked_energy_j"] > 0
+    assert summary["stopped"] == "end_time_s reached"
+    assert 0.25 - 1e-12 <= summary["simulated_time_s"] < 0.25 + 3e-5    # passed by less than one DEM step (2.9e-5 s)
+
+
+def test_wear_strip_stops_when_the_wear_reaches_the_lowest_layer(tmp_path):
+    """The same patch only three layers deep: the wear reaches the lowest layer (measured: between the
+    outputs at 0.10 and 0.15 s), and the run ends at the output time that sees it, long before 0.25 s."""
+    out_dir = tmp_path / "run"
+    summary = _run(out_dir, *SMALL_PATCH, "strip.layers=3")
+    _check_outputs(out_dir, summary)
+    assert summary["stopped"].startswith("the wear reached the bottom of the modelled concrete")
+    assert summary["simulated_time_s"] < 0.2 and summary["max_layers_worn"] == 3
 
 
 @pytest.mark.slow

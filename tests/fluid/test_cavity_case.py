@@ -13,8 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_cavity_case_writes_centreline_profiles(tmp_path):
     out = tmp_path / "cav"
-    done = subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", "reynolds=10",
-                           "--set", "cells=8", "--set", "t_max_s=0.3", "--out", str(out)],
+    done = subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", "flow.reynolds=10",
+                           "--set", "grid.cells=8", "--set", "run.end_time_s=0.3", "--out", str(out)],
                           cwd=ROOT, capture_output=True, text=True, check=True)
     assert "NOT steady" in done.stdout  # 0.3 s is too short, and the case says so
     with h5py.File(out / "profiles.h5", "r") as f:
@@ -23,11 +23,25 @@ def test_cavity_case_writes_centreline_profiles(tmp_path):
     assert len(y) == len(u) == len(x) == len(v) == 10
     assert np.all(np.diff(y) > 0) and np.all(np.diff(x) > 0)
     assert u[-2] > 0.0  # the lid drags the fluid below it along
-    assert json.loads((out / "params.json").read_text())["parameters"]["reynolds"] == 10.0
+    assert json.loads((out / "params.json").read_text())["parameters"]["flow"]["reynolds"] == 10.0
 
 
 def test_cavity_case_refuses_bad_parameter(tmp_path):
-    done = subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", "cells=7",
+    done = subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", "grid.cells=7",
                            "--out", str(tmp_path / "x")], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 2 and "cells" in done.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_cavity_case_stops_once_steady(tmp_path):
+    """A loose steady tolerance (1 /s) is met within 0.3 s: the run stops there, before run.end_time_s,
+    and the profiles and the summary say it is steady."""
+    out = tmp_path / "cav"
+    subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", "flow.reynolds=10",
+                    "--set", "grid.cells=8", "--set", "run.end_time_s=10", "--set", "run.steady_tol_per_s=1",
+                    "--out", str(out)], cwd=ROOT, capture_output=True, text=True, check=True)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steady"] and summary["stopped"].startswith("steady")
+    assert summary["max_du_dt_per_s"] < 1.0 and summary["simulated_time_s"] < 0.3
+    with h5py.File(out / "profiles.h5", "r") as f:
+        assert f.attrs["steady"] and f.attrs["steps"] == summary["steps"]

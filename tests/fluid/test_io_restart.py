@@ -84,7 +84,7 @@ def test_interrupted_write_is_not_listed(tmp_path, monkeypatch):
     original = h5py.Group.create_dataset
 
     def crash_on_pressure(self, name, *args, **kwargs):
-        if name == "pressure_Pa":
+        if name == "pressure_pa":
             raise OSError("disk full (simulated)")
         return original(self, name, *args, **kwargs)
     monkeypatch.setattr(h5py.Group, "create_dataset", crash_on_pressure)

@@ -130,9 +130,9 @@ def test_fixed_sphere_drag_at_re_10_coarse():
     ~ D^1.3 at this Re: +-8 %).  (Forcing the retracted sphere r - 0.3 h instead: 3.33, 0.80 x.)
     About 10 s."""
     params = apply_overrides(drag_case.Params(), ["flow.reynolds=10", "geometry.cells_per_diameter=4",
-                                                  "run.end_time_flow_units=3"])
+                                                  "run.end_time_s=3"])
     fluid, xgrid, alpha_s, u_solid, alpha_forced, shares, centre = drag_case.build(params)
-    end_time_s = 3 * params.geometry.diameter_m / params.flow.velocity_ms
+    end_time_s = 3 * params.geometry.diameter_m / params.flow.velocity_m_s
     while fluid.time_s < end_time_s:
         fluid.step(None, alpha_s, u_solid, 1000.0, alpha_forced=alpha_forced)
     force, _ = exchange.body_forces_and_torques(fluid.solid_force_density, shares, xgrid.cell_volume_m3, centre)

@@ -60,8 +60,8 @@ CAVITY_RUNS = [(100, 32, 0.01), (400, 48, 0.02), (1000, 40, 0.07)]
 @pytest.mark.parametrize("reynolds, cells, tolerance", CAVITY_RUNS)
 def test_cavity_against_ghia(tmp_path, reynolds, cells, tolerance):
     out = tmp_path / f"cavity{reynolds}"
-    subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", f"reynolds={reynolds}",
-                    "--set", f"cells={cells}", "--out", str(out)], check=True, cwd=ROOT)
+    subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", f"flow.reynolds={reynolds}",
+                    "--set", f"grid.cells={cells}", "--out", str(out)], check=True, cwd=ROOT)
     with h5py.File(out / "profiles.h5", "r") as f:
         assert f.attrs["steady"]
         y, u, x, v = (f[k][...] for k in ("y", "u", "x", "v"))

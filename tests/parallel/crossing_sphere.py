@@ -26,9 +26,9 @@ from yade_scripts.dem_driver import YadeDem
 CELLS = (32, 12, 12)
 H_M = 0.0025
 DIAMETER_M = 4 * H_M
-SPEED_MS = 0.05
-RHO_WATER_KGM3 = 1000.0
-RHO_GRAVEL_KGM3 = 2650.0
+SPEED_M_S = 0.05
+RHO_WATER_KG_M3 = 1000.0
+RHO_GRAVEL_KG_M3 = 2650.0
 
 
 def main(out_path, n_steps):
@@ -36,18 +36,18 @@ def main(out_path, n_steps):
     grid = MacGrid((0.0, 0.0, 0.0), (H_M,) * 3, CELLS)
     walls = {face: FreeSlipWall() for face in ("y-", "y+", "z-", "z+")}
     walls["x-"] = walls["x+"] = Periodic()
-    properties = PhaseProperties(rho_water_kg_m3=RHO_WATER_KGM3, mu_water_Pa_s=1e-3, rho_solid_kg_m3=RHO_GRAVEL_KGM3)
+    properties = PhaseProperties(rho_water_kg_m3=RHO_WATER_KG_M3, mu_water_Pa_s=1e-3, rho_solid_kg_m3=RHO_GRAVEL_KG_M3)
     decomposition = SlabDecomposition(grid, comm, periodic_x=True)
     fluid = FluidSolver(grid, walls, (0.0, 0.0, 0.0), properties, decomposition=decomposition)
     fluid.set_phi(np.ones(fluid.grid.shape))
     dem = None
     if comm.rank == 0:
         O.reset()
-        material = O.materials.append(FrictMat(young=1e7, poisson=0.3, density=RHO_GRAVEL_KGM3))
+        material = O.materials.append(FrictMat(young=1e7, poisson=0.3, density=RHO_GRAVEL_KG_M3))
         length_m = CELLS[0] * H_M
         sphere = O.bodies.append(utils.sphere((0.3 * length_m, 6 * H_M, 6 * H_M), 0.5 * DIAMETER_M,
                                               material=material))
-        O.bodies[sphere].state.vel = (SPEED_MS, 0.0, 0.0)
+        O.bodies[sphere].state.vel = (SPEED_M_S, 0.0, 0.0)
         O.engines = [ForceResetter(), NewtonIntegrator(gravity=(0.0, 0.0, 0.0), damping=0.0)]
         dem = YadeDem([sphere], dt_max_s=1e-3)
     loop = CoupledLoop(fluid, DemOnFirstRank(dem, comm))
@@ -64,7 +64,7 @@ def main(out_path, n_steps):
             f.attrs["slab_starts"] = decomposition.starts
             f.attrs["h_m"] = H_M
             f.attrs["diameter_m"] = DIAMETER_M
-            f.attrs["speed_ms"] = SPEED_MS
+            f.attrs["speed_m_s"] = SPEED_M_S
 
 
 if __name__ == "__main__":

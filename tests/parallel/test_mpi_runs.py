@@ -52,18 +52,19 @@ def last_fields(path):
         steps = f["steps"]
         last = steps[sorted(steps.keys())[-1]]
         assert last.attrs["complete"]
-        return {name: last[name][()] for name in ("phi", "pressure_Pa", "velocity_m_s")}, float(last.attrs["time_s"])
+        return {name: last[name][()] for name in ("phi", "pressure_pa", "velocity_m_s")}, float(last.attrs["time_s"])
 
 
 DAM_BREAK = [ROOT / "cases" / "dam_break.py", "--set", "grid.cells_per_a=8"]
+T_PER_S = float(np.sqrt(2 * GRAVITY_M_S2 / 0.05715))   # Martin & Moyce's T = t sqrt(2 g / a), a = 2.25 in
 
 
 @pytest.fixture(scope="module")
 def dam_break_runs(tmp_path_factory):
-    """The dam break to T = 0.6 (8 steps of a 40 x 1 x 20 tank) on 1, 2 and 4 ranks."""
+    """The dam break to T = 0.6 (6 steps of a 40 x 1 x 20 tank) on 1, 2 and 4 ranks."""
     out = tmp_path_factory.mktemp("dam_break")
     for n_ranks in (1, 2, 4):
-        run_ranks(n_ranks, *DAM_BREAK, "--set", "run.end_T=0.6", "--out", out / f"ranks{n_ranks}")
+        run_ranks(n_ranks, *DAM_BREAK, "--set", f"run.end_time_s={0.6 / T_PER_S!r}", "--out", out / f"ranks{n_ranks}")
     return out
 
 
@@ -80,7 +81,7 @@ def test_dam_break_same_on_1_2_4_ranks(dam_break_runs):
         with h5py.File(folder / "front.h5", "r") as f:
             assert_same(front_ref, f["Z"][()], f"front on {n_ranks} ranks")
         summary = json.loads((folder / "summary.json").read_text())
-        assert summary["ranks"] == n_ranks and summary["steps"] == len(front_ref) - 1
+        assert summary["provenance"]["ranks"] == n_ranks and summary["steps"] == len(front_ref) - 1
 
 
 def test_state_saved_on_2_ranks_continues_on_4_and_on_1(dam_break_runs, tmp_path):
@@ -95,10 +96,10 @@ def test_state_saved_on_2_ranks_continues_on_4_and_on_1(dam_break_runs, tmp_path
     continued = {}
     for n_ranks in (4, 1):
         out = tmp_path / f"from2_on{n_ranks}"
-        run_ranks(n_ranks, *DAM_BREAK, "--set", "run.end_T=1.0", "--set", f"run.start_state={state_2}",
-                  "--out", out)
+        run_ranks(n_ranks, *DAM_BREAK, "--set", f"run.end_time_s={1.0 / T_PER_S!r}",
+                  "--set", f"run.start_state={state_2}", "--out", out)
         continued[n_ranks], t = last_fields(out / "fields.h5")
-        assert t * np.sqrt(2 * GRAVITY_M_S2 / 0.05715) == pytest.approx(1.0, rel=1e-12)
+        assert t * T_PER_S == pytest.approx(1.0, rel=1e-12)
     for name in continued[1]:
         assert_same(continued[1][name], continued[4][name], f"{name} continued on 4 ranks")
 
@@ -123,10 +124,10 @@ def test_settling_sphere_same_on_1_2_4_ranks(tmp_path):
 def test_fixed_sphere_drag_same_on_1_and_2_ranks(tmp_path):
     """The discharge inflow on rank 0's face, the free outflow on the last rank's, a fixed sphere
     whose centre is the cut (x = 4 D of the 8 D box, 32 cells cut at 16): the same drag coefficient
-    (Re 10, 4 cells per diameter, 9 steps)."""
+    (Re 10, 4 cells per diameter, 0.5 D/U: 8 steps)."""
     args = [ROOT / "cases" / "fixed_sphere_drag.py", "--set", "flow.reynolds=10",
             "--set", "geometry.cells_per_diameter=4", "--set", "geometry.upstream_diameters=4.0",
-            "--set", "run.end_time_flow_units=0.5"]
+            "--set", "run.end_time_s=0.5"]     # D/U = 1 s
     drag = {}
     for n_ranks in (1, 2):
         run_ranks(n_ranks, *args, "--out", tmp_path / f"ranks{n_ranks}")
