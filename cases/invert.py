@@ -1,56 +1,73 @@
-"""Gravel over the concrete invert of a steep flushing channel: a short reach of the paper's case.
+"""Water, gravel and a wearing concrete invert in one run: a short reach of the paper's channel.
 
 Fukuda & Fukuoka simulate the invert-abrasion experiment of Fukuoka et al. (2004): a 45 m long
 concrete channel on a 1:20 slope carrying 0.5 m3/s of water and 0.0083 m3/s of gravel of five sizes
 (0.04-0.15 m); the invert is built of bonded 0.02 m concrete spheres (C_w = 1.1e-7 m3/J,
-sigma_t0 = 2.7e6 Pa, acceleration factor beta = 4800).  This case is a short reach of that channel,
-in the channel frame: x downstream along the bed, y across (centre line y = 0), z normal to the bed
-(gravity tilted by the slope).  `cases/invert_paper.py` is the paper's full length and duration.
+sigma_t0 = 2.7e6 Pa, acceleration factor beta = 4800).  This case is a short reach of that channel
+with the same physics, in the channel frame: x downstream along the bed, y across (centre line
+y = 0), z normal to the bed (gravity tilted by the slope).  `cases/invert_paper.py` is the paper's
+full length and duration.
 
-Stage reached: the DEM half with the abrasion model.  Gravel is fed at the upstream end at the
-paper's volume rate; the water is not yet computed, so its pull on the stones stands in as a drag
-towards the mean velocity of uniform flow (Manning, below) plus buoyancy (yade_scripts/stream.py).
-Only what the stones lose at contacts with the concrete is booked on it (times beta); spheres wear
-through and leave, the ones under them are exposed, and bonds break under load against the
-lowered strengths (yade_scripts/abrasion.py).  The concrete, gravel and abrasion parameters and
-their assumptions are yade_scripts/invert_scene.py's.
+The model, coupled every fluid step (coupling/loop.py):
+- water and air on a Cartesian grid (fluid/): the paper's discharge enters at the upstream face over
+  the uniform-flow depth, and leaves freely at the downstream face; the free surface is computed;
+- the concrete invert: bonded spheres in YADE (yade_scripts/invert_builder.py) and solid in the
+  fluid, each sphere as the lattice cube it stands for (the real invert is impermeable; the
+  spheres' packing pores are a DEM artefact).  A sphere that wears through or breaks off leaves
+  the fluid's solid, and a broken-off fragment becomes a body the water carries;
+- gravel clumps fed at the upstream end at the sediment rate, each entering at the water's inflow
+  velocity and from then on moved by the fluid's forces (pressure and viscous stress over its
+  cells; no drag law), gravity and its contacts; they leave at the downstream end;
+- the abrasion engine (yade_scripts/abrasion.py): what the stones lose at contacts with the
+  concrete, times beta, wears and weakens the concrete spheres.
 
-Assumptions the paper leaves open (each also in the parameters below):
-- Cross-section: the paper shows it only as a figure (Fig. 6).  We take a flat bottom 0.6 m wide with
-  side slopes of 30 deg rising 0.1 m, five sphere layers (0.1 m) of concrete, and smooth vertical
-  walls above the slopes.
-- Entry velocity and drag: Manning's formula with n = 0.014 s/m^(1/3) (finished concrete) for the
-  discharge in the rectangle of the bottom width.
+Why inflow and outflow rather than a periodic reach: the flow is supercritical (Froude number about
+3), so the upstream boundary sets both depth and velocity and the free outflow passes the stream on
+without reflection; the discharge is then the paper's exactly (a periodic reach would carry whatever
+its initial water and friction make of it), water and sediment are counted in and out, and the
+gravel enters and leaves as in the flume.  The default reach is the paper's cross-section over 1 m,
+so the discharge is the paper's 0.5 m3/s unscaled.
 
-Run (about 6 minutes on one core with the defaults, 0.3 s simulated):
+Assumptions the paper leaves open (each also in the parameters below): the cross-section (Fig. 6
+only): a flat bottom 0.6 m wide with side slopes of 30 deg rising 0.1 m, 0.1 m of concrete, smooth
+vertical walls above the slopes; the uniform-flow depth given to the inflow from Manning's formula
+with n = 0.014 s/m^(1/3) (finished concrete) for this section; the grid: one cell per concrete
+sphere (h = 0.02 m, two cells across the smallest stone), so that the default runs on a laptop
+(`fluid.cells_per_concrete_sphere` refines it).
+
+Run (about 7 minutes on one core with the defaults, 0.3 s simulated):
     yade -x cases/invert.py [--set key=value ...] [--out DIR]
+    mpirun -n 2 /usr/bin/python3 cases/invert.py ...   (the fluid on 2 ranks, the DEM on rank 0)
     /usr/bin/python3 cases/invert.py --help            (every parameter and its default)
-Output in DIR: params.json; gravel.pvd and concrete.pvd (ParaView: Point Gaussian scaled by
-radius_m; the concrete carries gamma_f, booked_energy_j, dynamic); series.h5 (time series, with the
-plan-view abrasion-depth map on map_cell_m cells); summary.json.
+Output in DIR (docs/output.md): run.h5 + run.xdmf (ParaView: fluid fields, gravel, concrete, over
+time; the gauges over time), params.json, summary.json, fig08_snapshot.png, fig09_abrasion_depth.png,
+fig10_abrasion_speed.png (redrawn from run.h5 by `cases/plot_invert.py DIR`).
 """
 from yade_scripts.launcher import leave_yade_launcher
 
 leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/bin/python3
 
+import importlib.util
 import math
 import sys
-import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
-from yade import O, utils
 
-from coupling.case import FirstRankOnly, parse_case_args, require, require_positive, write_params, write_summary
-from coupling.progress import ProgressLog
-from coupling.timeseries import TimeSeriesFile
-from coupling.vtk_output import VtuSeries
-from yade_scripts import gravel as gravel_lib
-from yade_scripts import invert_scene, materials
-from yade_scripts.invert_builder import InvertSection, retire
-from yade_scripts.stream import WaterPull, concrete_frame, kinetic_energy_j, stone_frame
+from coupling.case import parse_case_args, require, require_positive
+from coupling.exchange import ExchangeGrid, StaticSolid
+from coupling.loop import CoupledLoop, DemOnFirstRank
+from coupling.run_output import RunOutput
+from coupling.simulation import Simulation
+from fluid.boundary import DischargeInflow, FreeOutflow, FreeSlipWall
+from fluid.grid import MacGrid
+from fluid.parallel import SlabDecomposition, world
+from fluid.solver import FluidSolver, PhaseProperties
+from yade_scripts import invert_scene
+from yade_scripts.invert_builder import InvertSection
 
 
 # ----------------------------------------------------------------------------------------------
@@ -64,12 +81,16 @@ class Channel:
     bottom_width_m: float = 0.6          # assumed (Fig. 6 only)
     side_slope_deg: float = 30.0         # assumed
     side_height_m: float = 0.1           # assumed: the slopes rise this much, then vertical walls
-    wall_height_m: float = 0.6           # smooth side walls above the slopes, high enough for bouncing stones
 
     def __post_init__(self):
-        require_positive(self, "reach_length_m", "concrete_depth_m", "bed_slope", "bottom_width_m", "wall_height_m")
+        require_positive(self, "reach_length_m", "concrete_depth_m", "bed_slope", "bottom_width_m")
         require(0 < self.side_slope_deg < 90, "side_slope_deg", "must lie in (0, 90)", self.side_slope_deg)
         require(self.side_height_m >= 0, "side_height_m", "must be >= 0", self.side_height_m)
+
+    def section(self):
+        return InvertSection(bottom_width_m=self.bottom_width_m, depth_m=self.concrete_depth_m,
+                             reach_length_m=self.reach_length_m, side_slope_deg=self.side_slope_deg,
+                             side_height_m=self.side_height_m)
 
 
 @dataclass(frozen=True)
@@ -85,13 +106,31 @@ class Sediment:
 @dataclass(frozen=True)
 class Flow:
     discharge_m3_s: float = 0.5          # paper
-    manning_n: float = 0.014             # finished concrete (assumed); gives the water's velocity
+    manning_n: float = 0.014             # finished concrete (assumed): the inflow's uniform-flow depth
     water_density_kg_m3: float = 1000.0
+    water_viscosity_pa_s: float = 1.0e-3
+    lid_height_m: float = 0.28           # the grid's free-slip lid above the flat bottom (air below it)
 
     def __post_init__(self):
-        require(self.discharge_m3_s > 0, "discharge_m3_s", "must be > 0", self.discharge_m3_s)
-        require(self.manning_n > 0, "manning_n", "must be > 0", self.manning_n)
-        require(self.water_density_kg_m3 > 0, "water_density_kg_m3", "must be > 0", self.water_density_kg_m3)
+        require_positive(self, "discharge_m3_s", "manning_n", "water_density_kg_m3", "water_viscosity_pa_s",
+                         "lid_height_m")
+
+
+@dataclass(frozen=True)
+class FluidGrid:
+    cells_per_concrete_sphere: int = 1   # h = concrete sphere diameter / this (the lattice's cubes are whole cells)
+
+    def __post_init__(self):
+        require(self.cells_per_concrete_sphere >= 1, "cells_per_concrete_sphere", "must be an integer >= 1",
+                self.cells_per_concrete_sphere)
+
+
+@dataclass(frozen=True)
+class Gauges:
+    section_spacing_m: float = 0.25      # sections every this far down the reach, the last at its end
+
+    def __post_init__(self):
+        require_positive(self, "section_spacing_m")
 
 
 @dataclass(frozen=True)
@@ -101,215 +140,511 @@ class InvertCase:
     gravel: invert_scene.Gravel = field(default_factory=invert_scene.Gravel)
     sediment: Sediment = field(default_factory=Sediment)
     flow: Flow = field(default_factory=Flow)
+    fluid: FluidGrid = field(default_factory=FluidGrid)
     abrasion: invert_scene.Abrasion = field(default_factory=invert_scene.Abrasion)
+    gauges: Gauges = field(default_factory=Gauges)
     run: invert_scene.Run = field(default_factory=lambda: invert_scene.Run(end_time_s=0.3))
 
 
 # ----------------------------------------------------------------------------------------------
-# Derived quantities
+# Uniform flow in the invert's section
 # ----------------------------------------------------------------------------------------------
-def manning_uniform_flow(discharge_m3_s, width_m, slope, manning_n):
-    """Depth h and mean velocity V of uniform flow in a wide-ish rectangle (SI Manning):
-    Q = (1/n) A R^(2/3) S^(1/2), A = b h, R = b h / (b + 2 h); solved for h by bisection."""
-    def discharge(h):
-        area = width_m * h
-        return area * (area / (width_m + 2 * h)) ** (2 / 3) * math.sqrt(slope) / manning_n
-    low, high = 1e-6, 100.0
-    for _ in range(200):
-        mid = 0.5 * (low + high)
-        low, high = (mid, high) if discharge(mid) < discharge_m3_s else (low, mid)
-    depth = 0.5 * (low + high)
-    return depth, discharge_m3_s / (width_m * depth)
+def smooth_wetted_perimeter_m(channel, depth_m):
+    """Wetted perimeter of the section at `depth_m` over the flat bottom: the bottom, the side
+    slopes, then the vertical walls above them (the smooth concrete surface the lattice stands for)."""
+    on_slopes = min(depth_m, channel.side_height_m)
+    return channel.bottom_width_m + 2 * on_slopes / math.sin(math.radians(channel.side_slope_deg)) + \
+        2 * (depth_m - on_slopes)
+
+
+class FlowSection:
+    """The cross-section the water sees: the open cells of the grid's upstream face (the lattice's
+    cubes staircase the side slopes, below the smooth slope line), with the smooth section's wetted
+    perimeter for the friction.  Depths are measured from the flat bottom's surface, z = 0."""
+
+    def __init__(self, channel, grid, blocked):
+        self.channel = channel
+        h = grid.spacing_m
+        self.cell_bottom_m = grid.origin_m[2] + h[2] * np.arange(grid.shape[2])
+        self.cell_height_m = h[2]
+        self.open_width_m = (1.0 - np.asarray(blocked)).sum(axis=0) * h[1]      # per z row
+
+    def area_m2(self, depth_m):
+        wet = np.clip((depth_m - self.cell_bottom_m) / self.cell_height_m, 0.0, 1.0) * self.cell_height_m
+        return float(np.dot(self.open_width_m, wet))
+
+    def depth_of_area_m(self, area_m2):
+        """The depth at which the section holds `area_m2` (bisection; the area grows with depth)."""
+        low, high = 0.0, float(self.cell_bottom_m[-1] + self.cell_height_m)
+        for _ in range(100):
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if self.area_m2(mid) < area_m2 else (low, mid)
+        return 0.5 * (low + high)
+
+    def hydraulic_radius_m(self, depth_m):
+        return self.area_m2(depth_m) / smooth_wetted_perimeter_m(self.channel, depth_m)
+
+    def uniform_flow(self, discharge_m3_s, manning_n):
+        """Depth, mean velocity and hydraulic radius of uniform flow (SI Manning):
+        Q = (1/n) A R^(2/3) S^(1/2), solved for the depth by bisection."""
+        slope = self.channel.bed_slope
+
+        def discharge(depth):
+            return self.area_m2(depth) * self.hydraulic_radius_m(depth) ** (2 / 3) * math.sqrt(slope) / manning_n
+        low, high = 1e-6, float(self.cell_bottom_m[-1] + self.cell_height_m)
+        if discharge(high) < discharge_m3_s:
+            raise ValueError(f"flow.discharge_m3_s {discharge_m3_s} overtops the grid's lid at {high:.3f} m: "
+                             f"raise flow.lid_height_m")
+        for _ in range(200):
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if discharge(mid) < discharge_m3_s else (low, mid)
+        depth = 0.5 * (low + high)
+        return depth, discharge_m3_s / self.area_m2(depth), self.hydraulic_radius_m(depth)
 
 
 # ----------------------------------------------------------------------------------------------
-# The scene
+# The scene: DEM on rank 0, the fluid on every rank
 # ----------------------------------------------------------------------------------------------
-def build_scene(p, rng):
-    """Materials, engines, invert, side walls, the abrasion engine and the gravel plan for the whole run."""
+def fluid_grid(p, concrete_centres_m, radius_m):
+    """The grid over the lattice: its cubes are whole cells, x over the reach, y between the walls,
+    z from the concrete's base to the lid, `flow.lid_height_m` above the flat bottom."""
+    h = 2.0 * radius_m / p.fluid.cells_per_concrete_sphere
+    low = concrete_centres_m.min(axis=0) - radius_m
+    high = concrete_centres_m.max(axis=0) + radius_m
+    top = p.flow.lid_height_m
+    shape = (int(round((high[0] - low[0]) / h)), int(round((high[1] - low[1]) / h)),
+             int(math.ceil((top - low[2]) / h - 1e-9)))
+    return MacGrid(tuple(low), (h, h, h), shape)
+
+
+def inflow_blocked_fraction(grid, concrete_centres_m, radius_m):
+    """The concrete's share of each cell of the upstream face (ny, nz): the first lattice slice."""
+    first = concrete_centres_m[:, 0] < concrete_centres_m[:, 0].min() + radius_m
+    face_cells = ExchangeGrid(grid.origin_m, grid.spacing_m, (1,) + grid.shape[1:])
+    cubes = StaticSolid.cubes(face_cells, concrete_centres_m[first], radius_m)
+    return np.clip(cubes.volume_field_m3[0] / face_cells.cell_volume_m3, 0.0, 1.0)
+
+
+def build_fluid(p, grid, blocked, water_depth_m, comm):
+    """The solver with the inflow, the outflow, smooth walls and a free-slip lid; water at the
+    inflow's state over the whole reach."""
+    surface_m = water_depth_m - grid.origin_m[2]            # above the grid's base
+    inflow = DischargeInflow(p.flow.discharge_m3_s, surface_m, vertical_axis=2, blocked_fraction=blocked)
+    boundaries = {"x-": inflow, "x+": FreeOutflow(), "y-": FreeSlipWall(), "y+": FreeSlipWall(),
+                  "z-": FreeSlipWall(), "z+": FreeSlipWall()}
+    properties = PhaseProperties(rho_water_kg_m3=p.flow.water_density_kg_m3, mu_water_Pa_s=p.flow.water_viscosity_pa_s,
+                                 rho_solid_kg_m3=p.gravel.density_kg_m3)
+    decomposition = SlabDecomposition(grid, comm)
+    fluid = FluidSolver(grid, boundaries, invert_scene.gravity_in_channel_frame(p.channel.bed_slope), properties,
+                        decomposition=decomposition)
+    velocity_in, phi_in = fluid.ghosts.inflow_profile("x-")        # (ny, nz): the face's state
+    slab = fluid.grid
+    fluid.set_phi(np.broadcast_to(phi_in * (1.0 - blocked), slab.shape))
+    u = np.broadcast_to(velocity_in, (slab.shape[0] + 1,) + slab.shape[1:])
+    fluid.set_velocity(u, np.zeros(slab.public_shape(1)), np.zeros(slab.public_shape(2)))
+    return fluid
+
+
+def build_dem(p, rng):
+    """The YADE scene (rank 0): invert, walls, abrasion engine, gravel plan."""
+    from yade import O, utils
+    from yade_scripts import gravel as gravel_lib
+    from yade_scripts import materials
     O.reset()
     gravel_id, concrete_id = invert_scene.add_materials(p.concrete, p.gravel)
     gravity = invert_scene.gravity_in_channel_frame(p.channel.bed_slope)
     materials.assemble_engines(gravity, walls=True, concrete_damping=p.concrete.lattice_damping)
-    section = InvertSection(bottom_width_m=p.channel.bottom_width_m, depth_m=p.channel.concrete_depth_m,
-                            reach_length_m=p.channel.reach_length_m, side_slope_deg=p.channel.side_slope_deg,
-                            side_height_m=p.channel.side_height_m)
-    invert = invert_scene.build_concrete(section, p.concrete, concrete_id)
-    half_width = section.outer_half_width_m()
+    invert = invert_scene.build_concrete(p.channel.section(), p.concrete, concrete_id)
+    wall_y_m = float(invert.centres_m[:, 1].max() + invert.radius_m)   # the fluid's side walls
     for side in (-1.0, 1.0):     # smooth walls above the slopes; they meet stones only (mask)
-        O.bodies.append(utils.wall(side * half_width, axis=1, sense=-int(side), material=gravel_id,
+        O.bodies.append(utils.wall(side * wall_y_m, axis=1, sense=-int(side), material=gravel_id,
                                    mask=materials.STONE_BIT))
     total_mass = p.sediment.feed_rate_m3_s * p.run.end_time_s * p.gravel.density_kg_m3
     plan = gravel_lib.plan_gravel(total_mass, p.gravel.sizes_m, p.gravel.mass_fractions, p.gravel.density_kg_m3, rng)
-    engine = invert_scene.abrasion_engine(invert, p, gravel_id,
-                                          invert_scene.time_steps_s(plan, p.gravel, p.concrete, p.run.time_step_safety))
-    return engine, plan, gravel_id, half_width, gravity
+    time_steps = invert_scene.time_steps_s(plan, p.gravel, p.concrete, p.run.time_step_safety)
+    engine = invert_scene.abrasion_engine(invert, p, gravel_id, time_steps, sets_time_step=False)
+    O.dt = time_steps[0]
+    O.trackEnergy = True
+    return engine, plan, gravel_id
+
+
+FEED_GAP_M = 0.001      # a fed stone's lowest point lies this far above the bed, as if rolled in along it
 
 
 class Feeder:
-    """Releases the planned stones at the upstream end, batch by batch, at the volume rate."""
+    """Releases the planned stones at the upstream end, batch by batch, at the volume rate, each just
+    above the bed at the water's inflow velocity."""
 
-    def __init__(self, p, plan, material_id, entry_velocity_m_s, rng):
+    def __init__(self, p, plan, material_id, velocity_m_s, rng):
+        from yade_scripts import gravel as gravel_lib
         self.plan, self.material_id, self.rng = plan, material_id, rng
         self.interval_s = p.sediment.feed_interval_s
         self.batch_volume_m3 = p.sediment.feed_rate_m3_s * self.interval_s
         self.volume_m3 = plan.mass_kg / p.gravel.density_kg_m3
-        # Stones appear over the flat bottom's width, each just above it, as if carried in along the bed.
         self.half_bottom_m = 0.5 * p.channel.bottom_width_m
         self.feed_zone_length_m = p.sediment.feed_zone_length_m
         self.bounding_radius_m = gravel_lib.bounding_radius_m(plan)
-        self.velocity = (entry_velocity_m_s, 0.0, 0.0)
+        self.velocity = (velocity_m_s, 0.0, 0.0)
         self.next_stone = 0
-        self.next_time_s = 0.0
+        self.batches = 0
         self.fed_volume_m3 = 0.0
 
-    def feed(self, time_s, clump_ids):
-        if time_s + 1e-12 < self.next_time_s or self.next_stone >= len(self.volume_m3):
-            return []
-        self.next_time_s += self.interval_s
-        owed = self.next_time_s / self.interval_s * self.batch_volume_m3 - self.fed_volume_m3
-        cumulative = np.cumsum(self.volume_m3[self.next_stone:])
-        count = int(np.searchsorted(cumulative, owed))
-        if count == 0:
-            return []
-        indices = np.arange(self.next_stone, self.next_stone + count)
+    def feed(self, stones_in_reach):
+        """The stones owed by now (one batch per call); returns their clump ids."""
+        from yade_scripts import gravel as gravel_lib
+        self.batches += 1
+        owed = self.batches * self.batch_volume_m3 - self.fed_volume_m3
+        count = int(np.searchsorted(np.cumsum(self.volume_m3[self.next_stone:]), owed))
         fed = []
-        for n in indices.tolist():      # one at a time, each in a box that just holds it above the bed
-            top = 0.005 + 2.0 * self.bounding_radius_m[n] + 0.002
-            created = gravel_lib.feed_clumps(self.plan, [n], (0.0, -self.half_bottom_m, 0.005),
-                                             (self.feed_zone_length_m, self.half_bottom_m, top), self.velocity,
-                                             self.material_id, self.rng, **_obstacles(clump_ids + fed))
+        for n in range(self.next_stone, self.next_stone + count):
+            # the box's height is the bounding sphere's: the centre's height is fixed, the lowest point at the gap
+            centre_z = FEED_GAP_M + gravel_lib.depth_below_centroid_m(self.plan, n)
+            radius = self.bounding_radius_m[n]
+            created = gravel_lib.feed_clumps(self.plan, [n], (0.0, -self.half_bottom_m, centre_z - radius),
+                                             (self.feed_zone_length_m, self.half_bottom_m, centre_z + radius + 1e-9),
+                                             self.velocity,
+                                             self.material_id, self.rng, **_obstacles(stones_in_reach + fed))
             fed += [clump_id for clump_id, _ in created]
         self.next_stone += count
-        self.fed_volume_m3 += float(self.volume_m3[indices].sum())
+        self.fed_volume_m3 += float(self.volume_m3[self.next_stone - count:self.next_stone].sum())
         return fed
 
 
-def _obstacles(clump_ids):
-    """The stones in the reach, as bounding spheres the new batch must not overlap."""
+def _obstacles(body_ids):
+    """The bodies in the reach, as bounding spheres a new stone must not overlap."""
+    from yade import O
     centres, radii = [], []
-    for clump_id in clump_ids:
-        body = O.bodies[clump_id]
+    for body_id in body_ids:
+        body = O.bodies[body_id]
+        members = body.shape.members if body.isClump else [body_id]
         centres.append(tuple(body.state.pos))
-        radii.append(max(O.bodies[m].shape.radius + (O.bodies[m].state.pos - body.state.pos).norm()
-                         for m in body.shape.members))
+        radii.append(max(O.bodies[m].shape.radius + (O.bodies[m].state.pos - body.state.pos).norm() for m in members))
     return {"obstacle_centres_m": np.array(centres).reshape(-1, 3), "obstacle_radii_m": np.array(radii)}
 
 
-def remove_passed_gravel(clump_ids, reach_length_m, density_kg_m3):
-    """Take out the stones whose centre left the reach; returns (kept ids, gone ids, solid volume that passed)."""
-    kept, gone, passed_volume = [], [], 0.0
-    for clump_id in clump_ids:
-        state = O.bodies[clump_id].state
-        if state.pos[0] > reach_length_m or state.pos[2] < -1.0:
-            passed_volume += state.mass / density_kg_m3
-            gone.append(clump_id)
-            retire(clump_id)
-        else:
-            kept.append(clump_id)
-    return kept, gone, passed_volume
+# ----------------------------------------------------------------------------------------------
+# What moves through the reach (rank 0)
+# ----------------------------------------------------------------------------------------------
+class Traffic:
+    """The bodies in the reach, fed and leaving; the sediment volume that passed each section (the
+    largest x its centre reached, so a stone that passed a section and rolled back still passed it)."""
+
+    def __init__(self, p, dem, engine, section_x_m):
+        self.dem, self.engine = dem, engine
+        self.reach_length_m = p.channel.reach_length_m
+        self.density_kg_m3 = p.gravel.density_kg_m3
+        self.section_x_m = np.asarray(section_x_m)
+        self.stones = {}                    # clump id -> [volume m3, furthest x reached]
+        self.fragments = set()
+        self.passed_volume_m3 = np.zeros(len(section_x_m))
+        self.stones_fed = self.stones_passed = self.stones_lost = self.fragments_passed = 0
+        self.removed_from_solid = []        # concrete sphere indices that left the invert since the last sync
+
+    def enter(self, clump_ids):
+        from yade import O
+        for clump_id in clump_ids:
+            self.stones[clump_id] = [O.bodies[clump_id].state.mass / self.density_kg_m3, 0.0]
+        self.stones_fed += len(clump_ids)
+        self.dem.add_bodies(clump_ids)
+
+    def concrete_removed(self, spheres, _fate):
+        """abrasion engine's on_removed: worn through or broken off."""
+        self.removed_from_solid += np.asarray(spheres).tolist()
+
+    def update(self):
+        """After a coupling step: new fragments enter the fluid's view; what left the reach leaves."""
+        from yade import O
+        engine = self.engine
+        new = [int(b) for b in engine.fragment_body_id[engine.fragment_alive] if int(b) not in self.fragments]
+        if new:
+            self.fragments.update(new)
+            self.dem.add_bodies(new)
+        gone_stones, gone_fragments = [], []
+        for body_id in self.dem.body_ids:
+            x, _, z = O.bodies[body_id].state.pos
+            if body_id in self.stones:
+                record = self.stones[body_id]
+                if x > record[1]:
+                    newly = (self.section_x_m > record[1]) & (self.section_x_m <= x)
+                    self.passed_volume_m3[newly] += record[0]
+                    record[1] = x
+            if x > self.reach_length_m or x < -0.5 or z < -1.0:
+                (gone_stones if body_id in self.stones else gone_fragments).append(body_id)
+        if gone_stones or gone_fragments:
+            from yade_scripts.invert_builder import retire
+            for body_id in gone_stones:
+                if O.bodies[body_id].state.pos[0] > self.reach_length_m:
+                    self.stones_passed += 1
+                else:
+                    self.stones_lost += 1
+                del self.stones[body_id]
+            self.fragments_passed += len(gone_fragments)
+            self.fragments.difference_update(gone_fragments)
+            self.dem.remove_bodies(gone_stones + gone_fragments)
+            for body_id in gone_stones + gone_fragments:
+                retire(body_id)
+            engine.bodies_erased(gone_stones + gone_fragments)
+
+    @property
+    def stones_in_reach(self):
+        return len(self.stones)
+
+
+# ----------------------------------------------------------------------------------------------
+# Gauges
+# ----------------------------------------------------------------------------------------------
+GAUGE_UNITS = {
+    "time_s": "s", "stones_fed": "-", "stones_passed": "-", "stones_in_reach": "-", "fragments_in_reach": "-",
+    "fed_volume_m3": "m3", "passed_volume_m3": "m3", "passed_equivalent_volume_m3": "m3",
+    "water_depth_m": "m", "mean_velocity_m_s": "m/s", "section_discharge_m3_s": "m3/s",
+    "water_volume_m3": "m3", "water_inflow_total_m3": "m3",
+    "abrasion_depth_m": "m", "centre_line_depth_m": "m", "cross_section_depth_m": "m",
+    "worn_volume_m3": "m3", "fractured_volume_m3": "m3", "abraded_volume_m3": "m3",
+    "lost_energy_j": "J", "booked_energy_j": "J",
+    "gravel_kinetic_energy_j": "J", "gravel_potential_energy_j": "J", "fluid_work_on_bodies_j": "J",
+    "stone_concrete_contact_loss_j": "J", "yade_plastic_dissipation_j": "J", "yade_viscous_damping_j": "J",
+    "yade_elastic_potential_j": "J",
+}
+
+
+def section_flow(flow_section, fields, grid, face_index):
+    """Water area, discharge, mean velocity and depth over the flat bottom at the x-faces `face_index`
+    (whole-grid fields on rank 0): the face's water fraction is the mean of its two cells'."""
+    h = grid.spacing_m
+    phi, u = fields["phi"], fields["u"]
+    areas, discharges = [], []
+    for i in face_index:
+        phi_face = 0.5 * (phi[i - 1] + phi[i])
+        areas.append(float(phi_face.sum()) * h[1] * h[2])
+        discharges.append(float((u[i] * phi_face).sum()) * h[1] * h[2])
+    depth = [flow_section.depth_of_area_m(a) for a in areas]
+    velocity = [q / a if a > 0 else 0.0 for q, a in zip(discharges, areas)]
+    return np.array(areas), np.array(discharges), np.array(velocity), np.array(depth)
 
 
 # ----------------------------------------------------------------------------------------------
 # Run
 # ----------------------------------------------------------------------------------------------
-def main(argv, defaults=InvertCase(), case_name="invert", default_out="runs/invert", description=__doc__):
-    p, out_dir = parse_case_args(defaults, argv, description, default_out=default_out)
+def run(p, out_dir, case_name="invert", comm=None, quiet=False):
+    """The coupled run; returns the summary (written to out_dir/summary.json by rank 0)."""
+    comm = world() if comm is None else comm
+    rank0 = comm.rank == 0
     rng = np.random.default_rng(p.run.seed)
-    depth_m, velocity_m_s = manning_uniform_flow(p.flow.discharge_m3_s, p.channel.bottom_width_m,
-                                                 p.channel.bed_slope, p.flow.manning_n)
-    wall_start = time.perf_counter()
-    engine, plan, gravel_id, half_width, gravity = build_scene(p, rng)
-    invert = engine.invert
-    pull = WaterPull((velocity_m_s, 0.0, 0.0), p.flow.water_density_kg_m3, gravity)
-    map_x_edges = np.arange(0.0, p.channel.reach_length_m + 0.5 * p.abrasion.map_cell_m, p.abrasion.map_cell_m)
-    map_y_edges = np.linspace(-half_width, half_width, max(2, round(2 * half_width / p.abrasion.map_cell_m)) + 1)
-    centre_band = np.abs(0.5 * (map_y_edges[1:] + map_y_edges[:-1])) < 0.1     # |y| < 0.1 m: the channel centre
-    write_params(out_dir, p, case_name)
-    print(f"{case_name}: reach {p.channel.reach_length_m:g} m, {len(invert.ids)} concrete spheres "
-          f"({int(invert.dynamic.sum())} dynamic), {len(invert.bond_pairs)} bonds; {len(plan.mass_kg)} stones planned; "
-          f"DEM dt = {O.dt:.3g} s; uniform flow depth {depth_m:.3f} m, velocity {velocity_m_s:.2f} m/s "
-          f"(the stones enter at it and are dragged towards it); OMP threads {O.numThreads}", flush=True)
+    sim = Simulation(case_name, p, out_dir, comm=comm, seeds={"run.seed": p.run.seed}, quiet=quiet)
 
-    feeder = Feeder(p, plan, gravel_id, velocity_m_s, rng)
-    gravel_frames, concrete_frames = VtuSeries(out_dir, "gravel"), VtuSeries(out_dir, "concrete")
-    series = TimeSeriesFile(out_dir / "series.h5", parameters=asdict(p), units={
-        "time_s": "s", "stones_in_reach": "-", "fed_volume_m3": "m3", "passed_volume_m3": "m3",
-        "gravel_kinetic_energy_j": "J", "intact_bonds": "-", "abraded_volume_m3": "m3",
-        "booked_energy_j": "J", "abrasion_depth_m": "m"},
-        attributes={"map_x_edges_m": map_x_edges, "map_y_edges_m": map_y_edges})
-    progress = ProgressLog(p.run.end_time_s)
-    clump_ids, passed_volume_m3 = [], 0.0
-    body_steps, stepping_wall_s = 0, 0.0
+    with sim.timed("setup"), sim.aborting_all_ranks():
+        engine = plan = gravel_id = None
+        if rank0:
+            engine, plan, gravel_id = build_dem(p, rng)
+        centres, radius = comm.bcast((engine.invert.centres_m, engine.invert.radius_m) if rank0 else None, root=0)
+        grid = fluid_grid(p, centres, radius)
+        blocked = inflow_blocked_fraction(grid, centres, radius)
+        flow_section = FlowSection(p.channel, grid, blocked)
+        depth_m, velocity_m_s, radius_m = flow_section.uniform_flow(p.flow.discharge_m3_s, p.flow.manning_n)
+        fluid = build_fluid(p, grid, blocked, depth_m, comm)
+        slab = fluid.grid
+        static = StaticSolid.cubes(ExchangeGrid(slab.origin_m, slab.spacing_m, slab.shape), centres, radius)
+        dem = traffic = feeder = None
+        if rank0:
+            from yade_scripts.dem_driver import YadeDem
+            dem = YadeDem([], engine.stable_time_step_s, after_step=[engine.step])
+            section_x = np.arange(p.gauges.section_spacing_m, p.channel.reach_length_m + 1e-9, p.gauges.section_spacing_m)
+            if not np.isclose(section_x[-1], p.channel.reach_length_m):
+                section_x = np.append(section_x, p.channel.reach_length_m)
+            traffic = Traffic(p, dem, engine, section_x)
+            engine.on_removed = traffic.concrete_removed
+            velocity_in = float(np.max(fluid.ghosts.inflow_profile("x-")[0]))
+            feeder = Feeder(p, plan, gravel_id, velocity_in, rng)
+        loop = CoupledLoop(fluid, DemOnFirstRank(dem, comm), static=static,
+                           static_density_kg_m3=p.concrete.density_kg_m3)
+        section_x = comm.bcast(traffic.section_x_m if rank0 else None, root=0)
+        face_index = np.clip(np.round((section_x - grid.origin_m[0]) / grid.spacing_m[0]).astype(int), 1,
+                             grid.shape[0] - 1)
+        water_start_m3 = fluid.water_volume_m3()
 
-    def record():
-        s = engine.summary()
-        series.append(time_s=O.time, stones_in_reach=len(clump_ids), fed_volume_m3=feeder.fed_volume_m3,
-                      passed_volume_m3=passed_volume_m3, gravel_kinetic_energy_j=kinetic_energy_j(clump_ids),
-                      intact_bonds=s["bonds_intact"], abraded_volume_m3=s["abraded_volume_m3"],
-                      booked_energy_j=s["booked_energy_j"],
-                      abrasion_depth_m=engine.abrasion_depth_m(map_x_edges, map_y_edges))
-        gravel_frames.write(O.time, *stone_frame(clump_ids))
-        concrete_frames.write(O.time, *concrete_frame(engine))
-        progress.report(O.time, force=O.iter == 0, stones=len(clump_ids), passed=f"{passed_volume_m3:.4f} m3",
-                        worn=s["worn_through_spheres"], fractured=s["fractured_spheres"],
-                        abraded=f"{s['abraded_volume_m3']:.3g} m3")
+    map_edges = None
+    if rank0:
+        half = float(centres[:, 1].max() + radius)
+        cell = p.abrasion.map_cell_m
+        map_edges = (np.arange(0.0, p.channel.reach_length_m + 0.5 * cell, cell),
+                     np.linspace(-half, half, max(2, round(2 * half / cell)) + 1))
+    centre_band_m = p.channel.bottom_width_m / 6.0      # the central third of the bottom width
+    output = RunOutput(out_dir, grid, case_name, asdict(p), sim.provenance, GAUGE_UNITS, gauge_attributes={
+        "map_x_edges_m": map_edges[0], "map_y_edges_m": map_edges[1], "section_x_m": section_x,
+        "acceleration_beta": p.abrasion.acceleration_beta, "centre_band_half_width_m": centre_band_m,
+        "bottom_half_width_m": 0.5 * p.channel.bottom_width_m} if rank0 else {}, rank=comm.rank)
+    gauges = {}                                        # the last record, for the summary
+    water_history = []                                 # (time, mean depth, mean velocity over the sections)
 
-    record()
-    next_output_s = p.run.output_interval_s
-    while O.time < p.run.end_time_s - 1e-12:
-        for clump_id in feeder.feed(O.time, clump_ids):
-            clump_ids.append(clump_id)
-            pull.add(clump_id, p.gravel.density_kg_m3)
-        started = time.perf_counter()
-        steps = 0
-        while O.time < min(next_output_s, p.run.end_time_s) - 1e-12:
-            O.step()
-            engine.step()
-            pull.step()
-            steps += 1
-        stepping_wall_s += time.perf_counter() - started
-        body_steps += steps * (len(clump_ids) + int(invert.dynamic.sum()))
-        next_output_s += p.run.output_interval_s
-        clump_ids, gone, passed = remove_passed_gravel(clump_ids, p.channel.reach_length_m, p.gravel.density_kg_m3)
-        if gone:
-            pull.drop(gone)
-            engine.bodies_erased(gone)
-        passed_volume_m3 += passed
-        record()
-    series.close()
+    if rank0:
+        print(f"{case_name}: reach {p.channel.reach_length_m:g} m, grid {grid.shape} of {grid.spacing_m[0]:g} m on "
+              f"{comm.size} rank(s); {len(centres)} concrete spheres ({int(engine.invert.dynamic.sum())} dynamic); "
+              f"{len(plan.mass_kg)} stones planned; DEM dt {engine.stable_time_step_s():.3g} s; inflow "
+              f"{p.flow.discharge_m3_s:g} m3/s at depth {depth_m:.3f} m, {velocity_m_s:.2f} m/s (Manning); "
+              f"OMP threads {sim.provenance['threads'].get('yade_openmp_threads')}", flush=True)
 
+    def step():
+        report = loop.step()
+        removed = None
+        if rank0:
+            with sim.timed("feed_and_outflow"):
+                traffic.update()
+            removed, traffic.removed_from_solid = traffic.removed_from_solid, []
+        removed = comm.bcast(removed, root=0)
+        if removed:
+            static.remove(np.array(removed, dtype=np.int64))
+        return report.time_s
+
+    def feed(_time_s):
+        if rank0:
+            with sim.timed("feed_and_outflow"):
+                traffic.enter(feeder.feed(list(traffic.stones) + list(traffic.fragments)))
+
+    def record(time_s):
+        with sim.timed("output"):
+            fields = fluid.gather_fields()
+            if not rank0:
+                return
+            from yade import O
+            from yade_scripts.stream import kinetic_energy_j, stone_frame
+            summary = engine.summary()
+            depth_map = engine.abrasion_depth_m(*map_edges)
+            y_centres = 0.5 * (map_edges[1][1:] + map_edges[1][:-1])
+            area, discharge, velocity, depth = section_flow(flow_section, fields, grid, face_index)
+            stone_ids = list(traffic.stones)
+            gravity = invert_scene.gravity_in_channel_frame(p.channel.bed_slope)
+            potential = -sum(O.bodies[b].state.mass * float(np.dot(gravity, tuple(O.bodies[b].state.pos)))
+                             for b in stone_ids)
+            energy = dict(O.energy.items())
+            gauges.update(
+                time_s=time_s, stones_fed=traffic.stones_fed, stones_passed=traffic.stones_passed,
+                stones_in_reach=traffic.stones_in_reach, fragments_in_reach=len(traffic.fragments),
+                fed_volume_m3=feeder.fed_volume_m3, passed_volume_m3=traffic.passed_volume_m3.copy(),
+                passed_equivalent_volume_m3=p.abrasion.acceleration_beta * traffic.passed_volume_m3,
+                water_depth_m=depth, mean_velocity_m_s=velocity, section_discharge_m3_s=discharge,
+                water_volume_m3=float(fields["phi"].sum()) * grid.cell_volume_m3,
+                water_inflow_total_m3=fluid.water_inflow_total_m3,
+                abrasion_depth_m=depth_map,
+                centre_line_depth_m=depth_map[:, np.abs(y_centres) <= centre_band_m].mean(axis=1),
+                cross_section_depth_m=depth_map.mean(axis=0),
+                worn_volume_m3=summary["worn_volume_m3"], fractured_volume_m3=summary["fractured_volume_m3"],
+                abraded_volume_m3=summary["abraded_volume_m3"], lost_energy_j=summary["lost_energy_j"],
+                booked_energy_j=summary["booked_energy_j"],
+                gravel_kinetic_energy_j=kinetic_energy_j(stone_ids), gravel_potential_energy_j=potential,
+                fluid_work_on_bodies_j=loop.fluid_work_j, stone_concrete_contact_loss_j=engine.lost_energy_j,
+                yade_plastic_dissipation_j=float(energy.get("plastDissip", 0.0)),
+                yade_viscous_damping_j=float(energy.get("viscDamp", 0.0)),
+                yade_elastic_potential_j=float(energy.get("elastPotential", 0.0)))
+            output.append_gauges(**gauges)
+            water_history.append((time_s, float(depth.mean()), float(velocity.mean())))
+            velocity_c = np.stack([0.5 * (fields["u"][1:] + fields["u"][:-1]),
+                                   0.5 * (fields["v"][:, 1:] + fields["v"][:, :-1]),
+                                   0.5 * (fields["w"][:, :, 1:] + fields["w"][:, :, :-1])])
+            members, member_radius, member_data = stone_frame(stone_ids)
+            fragments = stone_frame(sorted(traffic.fragments))
+            inv = engine.invert
+            output.write_frame(time_s, {"phi": fields["phi"], "velocity_m_s": velocity_c,
+                                        "pressure_pa": fields["pressure_Pa"], "alpha_s": fields["alpha_s"]}, {
+                "gravel": {"position_m": members, "radius_m": member_radius, **member_data},
+                "fragments": {"position_m": fragments[0], "radius_m": fragments[1],
+                              "velocity_m_s": fragments[2]["velocity_m_s"]},
+                "concrete": {"position_m": inv.centres_m, "radius_m": np.full(len(inv.ids), inv.radius_m),
+                             "gamma_f": engine.gamma_f(), "present": inv.present.astype(np.int64),
+                             "booked_energy_j": engine.booked_energy_j}})
+
+    def progress():
+        if not rank0:
+            return {}
+        return {"stones": traffic.stones_in_reach, "passed": traffic.stones_passed,
+                "worn": int(engine.summary()["worn_through_spheres"]),
+                "abraded": f"{engine.abraded_volume_m3():.3g} m3"}
+
+    sim.every(p.sediment.feed_interval_s, feed, "feed")
+    sim.every(p.run.output_interval_s, record, "output")
+    sim.run(step, p.run.end_time_s, progress=progress)
+    output.close()
+
+    summary = {}
+    if rank0:
+        split = dict(sim.wall_split_s)
+        split["fluid"] = loop.wall_split_s["fluid"]
+        split["exchange"] = loop.wall_split_s["exchange"]
+        split["abrasion"] = dem.after_step_wall_s
+        split["dem"] = loop.wall_split_s["dem"] - dem.after_step_wall_s
+        summary = _summary(p, loop, engine, traffic, gauges, water_history, water_start_m3, split,
+                           flow_section, (depth_m, velocity_m_s, radius_m), centre_band_m, map_edges)
+    record_out = sim.finish(summary)
+    if rank0:
+        _draw_figures(out_dir)
+        def figure(key, form):
+            return "n/a" if summary[key] is None else format(summary[key], form)
+        print(f"{case_name}: done. {record_out['simulated_time_s']:.3f} s simulated, wall {record_out['wall_time_s']:.0f} s; "
+              f"{summary['stones_fed']} stones fed, {summary['stones_passed']} passed; abraded "
+              f"{summary['abraded_volume_m3']:.3g} m3 ({summary['worn_volume_m3']:.3g} worn, "
+              f"{summary['fractured_volume_m3']:.3g} fractured), centre share {figure('centre_share_of_abrasion', '.2f')}; "
+              f"water depth {summary['water_depth_m']:.3f} m (Manning {depth_m:.3f}), velocity "
+              f"{summary['mean_velocity_ms']:.2f} m/s (Manning {velocity_m_s:.2f}). Results in {out_dir}/", flush=True)
+    return record_out
+
+
+def _summary(p, loop, engine, traffic, gauges, water_history, water_start_m3, split, flow_section, manning,
+             centre_band_m, map_edges):
+    """The figures of summary.json (rank 0; the issue's keys, see docs/output.md)."""
+    depth_manning_m, velocity_manning_m_s, radius_manning_m = manning
     s = engine.summary()
-    depth = engine.abrasion_depth_m(map_x_edges, map_y_edges)
-    centre_depth_m = float(depth[:, centre_band].mean())
-    summary = {
-        "case": case_name, "simulated_time_s": O.time, "dem_steps": O.iter, "dem_dt_s": O.dt,
-        "concrete_spheres": len(invert.ids), "bonds_intact": s["bonds_intact"], "dynamic_spheres": s["dynamic_spheres"],
-        "stones_fed": feeder.next_stone, "fed_volume_m3": feeder.fed_volume_m3, "passed_volume_m3": passed_volume_m3,
-        "stones_in_reach": len(clump_ids), "omp_threads": O.numThreads,
-        "c_w_m3_per_j": p.abrasion.c_w_m3_per_j, "beta": p.abrasion.beta,
-        "lost_energy_j": s["lost_energy_j"], "booked_energy_j": s["booked_energy_j"],
-        "excluded_energy_j": s["excluded_energy_j"], "abraded_volume_m3": s["abraded_volume_m3"],
-        "worn_volume_m3": s["worn_volume_m3"], "fractured_volume_m3": s["fractured_volume_m3"],
+    times = np.array([t for t, _, _ in water_history])
+    late = times >= 0.5 * times[-1]
+    depth_m = float(np.mean([d for (t, d, _), keep in zip(water_history, late) if keep]))
+    velocity_m_s = float(np.mean([v for (t, _, v), keep in zip(water_history, late) if keep]))
+    depth_map = gauges["abrasion_depth_m"]
+    y_centres = 0.5 * (map_edges[1][1:] + map_edges[1][:-1])
+    bottom = np.abs(y_centres) <= 0.5 * p.channel.bottom_width_m
+    centre = np.abs(y_centres) <= centre_band_m
+    bottom_total = float(depth_map[:, bottom].sum())
+    centre_depth_m = float(depth_map[:, centre].mean())
+    passed_m3 = float(traffic.passed_volume_m3[-1])
+    water_now = gauges["water_volume_m3"]
+    return {
+        "bed_slope": p.channel.bed_slope,
+        "discharge_m3s": float(gauges["section_discharge_m3_s"].mean()),
+        "discharge_inflow_m3s": p.flow.discharge_m3_s,
+        "water_depth_m": depth_m, "mean_velocity_ms": velocity_m_s, "hydraulic_radius_m": flow_section.hydraulic_radius_m(depth_m),
+        "uniform_flow_estimate": {"method": f"Manning, n = {p.flow.manning_n:g} s/m^(1/3), the grid's open section",
+                                  "water_depth_m": depth_manning_m, "mean_velocity_ms": velocity_manning_m_s,
+                                  "hydraulic_radius_m": radius_manning_m},
+        "water_volume_error_m3": float(gauges["water_inflow_total_m3"] - (water_now - water_start_m3)),
+        "water_volume_m3": water_now,
+        "stones_fed": traffic.stones_fed, "stones_passed": traffic.stones_passed,
+        "stones_in_reach": traffic.stones_in_reach, "stones_lost": traffic.stones_lost,
+        "fragments_passed": traffic.fragments_passed,
+        "fed_volume_m3": gauges["fed_volume_m3"], "passed_volume_m3": passed_m3,
+        "passed_equivalent_volume_m3": p.abrasion.acceleration_beta * passed_m3,
+        "abraded_volume_m3": s["abraded_volume_m3"], "worn_volume_m3": s["worn_volume_m3"],
+        "fractured_volume_m3": s["fractured_volume_m3"], "booked_energy_j": s["booked_energy_j"],
+        "lost_energy_j": s["lost_energy_j"], "c_w_m3_per_j": p.abrasion.abrasion_coeff_m3_per_j, "beta": p.abrasion.acceleration_beta,
         "worn_through_spheres": s["worn_through_spheres"], "fractured_spheres": s["fractured_spheres"],
-        "max_depth_m": float(depth.max()), "centre_abrasion_depth_m": centre_depth_m,
+        "centre_share_of_abrasion": float(depth_map[:, centre].sum()) / bottom_total if bottom_total > 0 else None,
+        "centre_abrasion_depth_m": centre_depth_m, "max_depth_m": float(depth_map.max()),
         # the paper's Fig. 10 measure: abrasion depth at the centre per experiment-equivalent passed sediment
         "centre_depth_per_passed_sediment_m_per_m3":
-            centre_depth_m / (p.abrasion.beta * passed_volume_m3) if passed_volume_m3 > 0 else None,
-        "wall_time_s": time.perf_counter() - wall_start, "dem_wall_time_s": stepping_wall_s,
-        # moving bodies (stones and the dynamic concrete) times steps, per second of stepping
-        "body_steps_per_s": body_steps / stepping_wall_s if stepping_wall_s > 0 else float("nan"),
+            centre_depth_m / (p.abrasion.acceleration_beta * passed_m3) if passed_m3 > 0 else None,
+        "coupling_steps": loop.step_index, "dem_steps": loop.dem_steps_total,
+        "wall_time_split_s": split,
     }
-    write_summary(out_dir, summary)
-    print(f"{case_name}: done. {summary['simulated_time_s']:.3f} s simulated in {summary['dem_steps']} DEM steps, "
-          f"wall {summary['wall_time_s']:.0f} s; {summary['stones_fed']} stones fed ({summary['fed_volume_m3']:.4f} m3), "
-          f"{summary['passed_volume_m3']:.4f} m3 passed the downstream end; {summary['worn_through_spheres']} spheres "
-          f"worn through, {summary['fractured_spheres']} fractured; abraded {summary['abraded_volume_m3']:.3g} m3, "
-          f"centre-line depth {1e3 * centre_depth_m:.3g} mm. Results in {out_dir}/", flush=True)
-    return summary
+
+
+def _draw_figures(out_dir):
+    """fig08-10 from run.h5, by cases/plot_invert.py (the same code that redraws them later)."""
+    spec = importlib.util.spec_from_file_location("plot_invert", Path(__file__).with_name("plot_invert.py"))
+    plot_invert = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(plot_invert)
+    plot_invert.main([str(out_dir)])
+
+
+def main(argv, defaults=InvertCase(), case_name="invert", default_out="runs/invert", description=__doc__):
+    p, out_dir = parse_case_args(defaults, argv, description, default_out=default_out)
+    return run(p, out_dir, case_name=case_name)
 
 
 if __name__ == "__main__":
-    with FirstRankOnly() as this_rank_runs:     # under mpirun: the DEM half runs on rank 0
-        if this_rank_runs:
-            main(sys.argv[1:])
+    main(sys.argv[1:])

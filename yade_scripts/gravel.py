@@ -175,6 +175,15 @@ def bounding_radius_m(plan):
     return np.array([_unit_shape_properties(plan.shape_names[k])[2] for k in plan.shape_index]) * plan.size_m
 
 
+def depth_below_centroid_m(plan, n):
+    """How far stone n of the plan reaches below its centroid (along -z) in its planned orientation."""
+    name = plan.shape_names[plan.shape_index[n]]
+    rel_pos, rel_r = shape(name)
+    centroid = _unit_shape_properties(name)[1]
+    offsets = rotate(plan.orientation_wxyz[n], (rel_pos - centroid) * plan.size_m[n])
+    return float(np.max(rel_r * plan.size_m[n] - offsets[:, 2]))
+
+
 def _place_centres(radii, box_min, box_max, rng, obstacle_centres, obstacle_radii, max_tries):
     """Random, non-overlapping centres for bounding spheres of the given radii inside the box."""
     placed_c = list(obstacle_centres)

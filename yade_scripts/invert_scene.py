@@ -69,12 +69,12 @@ class Gravel:
 
 @dataclass(frozen=True)
 class Abrasion:
-    c_w_m3_per_j: float = 1.1e-7         # abrasion coefficient (paper, after Ishibashi 1983)
-    beta: float = 4800.0                 # acceleration factor: 25 s simulated stand for 33.3 h (paper)
+    abrasion_coeff_m3_per_j: float = 1.1e-7   # C_w (paper, after Ishibashi 1983)
+    acceleration_beta: float = 4800.0         # beta: 25 s simulated stand for 33.3 h (paper)
     map_cell_m: float = 0.02             # plan-view cell of the abrasion-depth map
 
     def __post_init__(self):
-        require_positive(self, "c_w_m3_per_j", "beta", "map_cell_m")
+        require_positive(self, "abrasion_coeff_m3_per_j", "acceleration_beta", "map_cell_m")
 
 
 @dataclass(frozen=True)
@@ -123,12 +123,12 @@ def time_steps_s(plan, gravel, concrete, safety):
             materials.dem_time_step_s(*args, with_fragments=True, safety=safety))
 
 
-def abrasion_engine(invert, params, gravel_id, time_steps, on_removed=None):
+def abrasion_engine(invert, params, gravel_id, time_steps, on_removed=None, sets_time_step=True):
     return abrasion.AbrasionEngine(
-        invert, abrasion.AbrasionParams(abrasion_coeff_m3_per_j=params.abrasion.c_w_m3_per_j,
+        invert, abrasion.AbrasionParams(abrasion_coeff_m3_per_j=params.abrasion.abrasion_coeff_m3_per_j,
                                         tensile_strength0_pa=params.concrete.sigma_t0_pa,
-                                        acceleration_beta=params.abrasion.beta),
-        gravel_id, time_steps_s=time_steps, on_removed=on_removed)
+                                        acceleration_beta=params.abrasion.acceleration_beta),
+        gravel_id, time_steps_s=time_steps, on_removed=on_removed, sets_time_step=sets_time_step)
 
 
 def lattice_columns_worn(engine):
