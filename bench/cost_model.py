@@ -2,6 +2,7 @@
 
     /usr/bin/python3 bench/cost_model.py                          # the paper's preset on 64, 256, 1024 cores
     /usr/bin/python3 bench/cost_model.py --check runs/bench_parallel.json   # against bench_parallel.py's runs
+    /usr/bin/python3 bench/cost_model.py --check-invert runs/invert          # against a cases/invert.py run
 
 One coupling step is sequential (coupling/loop.py): particles to grid and the fluid step on all
 ranks, the force reduction, then the DEM substeps on rank 0 while the others wait.  So
@@ -53,9 +54,12 @@ MEASURED = {
     "pressure_iterations": 8,             # 6-8 on the bench and the dam breaks
     # bench/bench_exchange.py: both directions for 1,000 clumps on 1e6 cells, one core
     "exchange_s_per_body": 0.09 / 1000,
-    # bench/dem_invert.py, the default invert (6,250 spheres + gravel, abrasion on), idle machine
-    "dem_body_steps_per_s_1_thread": 1.56e6,
-    "dem_body_steps_per_s_2_threads": 1.82e6,
+    # cases/invert.py, the default coupled run (10,950 concrete spheres, 4,700 of them dynamic, and up to
+    # 14 stones; abrasion engine on): 12,914 DEM steps x 10,960 bodies in 356.6 s of YADE and engine,
+    # one core, 2026-12-18 (copy bandwidth 30 GB/s)
+    "dem_body_steps_per_s_1_thread": 12914 * 10960 / 356.6,
+    # two threads: 1.17 x one (bench/dem_invert.py, the lattice of an earlier invert design)
+    "dem_body_steps_per_s_2_threads": 1.17 * 12914 * 10960 / 356.6,
     # RSS of bonded concrete scenes of 7,500 and 30,000 spheres (YADE 2023.02a)
     "dem_bytes_per_body": (502.8e6 - 317.3e6) / 22500,
     "dem_base_bytes": 317.3e6,
@@ -64,16 +68,27 @@ MEASURED = {
 CLUSTER = {"latency_s": 2e-6, "bandwidth_Bps": 5e9, "cores_per_node": 64}
 
 
+# The default invert run (cases/invert.py, 1 m reach, h = 20 mm): its grid, bodies and mean steps.
+DEFAULT_INVERT = {"reach_m": 1.0, "shape": (50, 47, 19), "concrete_spheres": 10950, "fluid_dt_s": 0.301 / 155,
+                  "dem_dt_s": 0.301 / 12914}
+
+
+def invert_preset(reach_m, cell_m, end_time_s=25.0, stones=1000):
+    """cases/invert.py's grid and scene over `reach_m`: the grid's cross-section (0.94 x 0.38 m at 20 mm
+    cells) and the concrete per metre of the default, the default's mean fluid step (CFL at the
+    uniform flow's ~4 m/s; scaled with the cell) and DEM step (2.9e-5 s, 2.1e-5 s with fragments)."""
+    ny, nz = DEFAULT_INVERT["shape"][1:]
+    scale = 0.02 / cell_m
+    shape = (round(reach_m / cell_m), round(ny * scale), round(nz * scale))
+    return {"name": f"invert, {reach_m:g} m, h = {cell_m * 1000:.0f} mm", "shape": shape, "cell_m": cell_m,
+            "end_time_s": end_time_s, "fluid_dt_s": DEFAULT_INVERT["fluid_dt_s"] / scale,
+            "dem_dt_s": DEFAULT_INVERT["dem_dt_s"], "dem_bodies": DEFAULT_INVERT["concrete_spheres"] * reach_m + stones,
+            "moving_bodies": stones, "periodic_x": False}
+
+
 def paper_preset(cell_m):
-    """The paper's 45 m channel (cases/invert_paper.py): a 1.2 m wide, 0.5 m high box over the invert,
-    25 s simulated; ~3e5 concrete spheres and ~1,000 gravel clumps in the reach; fluid dt from the CFL
-    limit at 4.5 m/s (the normal-flow mean velocity for 0.5 m3/s on 1:20 is ~3.8 m/s), DEM dt 3.0e-5 s
-    (the default invert's)."""
-    shape = (round(45.0 / cell_m), round(1.2 / cell_m), round(0.5 / cell_m))
-    fluid_dt_s = 0.45 * cell_m / 4.5
-    return {"name": f"paper preset, h = {cell_m * 1000:.0f} mm", "shape": shape, "cell_m": cell_m,
-            "end_time_s": 25.0, "fluid_dt_s": fluid_dt_s, "dem_dt_s": 3.0e-5, "dem_bodies": 3.0e5 + 1000,
-            "moving_bodies": 1000, "periodic_x": False}
+    """The paper's 45 m channel for 25 s (cases/invert_paper.py); ~1,000 stones in the reach."""
+    return invert_preset(45.0, cell_m)
 
 
 def amdahl_speedup(threads, measured):
@@ -112,7 +127,7 @@ def step_time(case, ranks, measured, network, dem_threads):
                 + measured["reductions_per_step"] * log_p * alpha
                 + gathers * (whole_cells * 8.0 / beta + log_p * alpha))
     exchange = measured["exchange_s_per_body"] * case["moving_bodies"] / ranks
-    substeps = math.ceil(case["fluid_dt_s"] / case["dem_dt_s"])
+    substeps = case["fluid_dt_s"] / case["dem_dt_s"]
     dem_rate = measured["dem_body_steps_per_s_1_thread"] * amdahl_speedup(dem_threads, measured)
     dem = substeps * case["dem_bodies"] / dem_rate
     return {"fluid_s": fluid, "comm_s": comm, "exchange_s": exchange, "dem_s": dem,
@@ -178,14 +193,38 @@ def check(path, measured):
           f"bandwidth {two['bandwidth_Bps'] / 1e9:.2f} GB/s")
 
 
+def check_invert(run_dir, measured):
+    """The model against a finished cases/invert.py run on one core: its predicted wall time from its own
+    counts (steps, grid, bodies) against the measured stepping time (the setup left out)."""
+    s = json.loads((Path(run_dir) / "summary.json").read_text())
+    params = json.loads((Path(run_dir) / "params.json").read_text())["parameters"]
+    reach_m = params["channel"]["reach_length_m"]
+    cell_m = params["concrete"]["sphere_diameter_m"] / params["fluid"]["cells_per_concrete_sphere"]
+    case = invert_preset(reach_m, cell_m, stones=s["stones_in_reach"])
+    case.update(fluid_dt_s=s["simulated_time_s"] / s["coupling_steps"], dem_dt_s=s["simulated_time_s"] / s["dem_steps"])
+    parts = step_time(case, 1, measured, CLUSTER, 1)
+    split = s["wall_time_split_s"]
+    measured_s = sum(v for k, v in split.items() if k != "setup")
+    predicted_s = parts["total_s"] * s["coupling_steps"]
+    print(f"{run_dir}: {s['coupling_steps']} coupling steps, {s['dem_steps']} DEM steps on {case['shape']} cells; "
+          f"measured {measured_s:.0f} s (fluid {split['fluid']:.0f}, YADE and engine "
+          f"{split['dem'] + split['abrasion']:.0f}), model {predicted_s:.0f} s (fluid "
+          f"{parts['fluid_s'] * s['coupling_steps']:.0f}, DEM {parts['dem_s'] * s['coupling_steps']:.0f}); "
+          f"model/measured {predicted_s / measured_s:.2f}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cores", default="64,256,1024")
-    parser.add_argument("--cell-mm", type=float, default=15.0, help="fluid cell size of the paper preset")
+    parser.add_argument("--cell-mm", type=float, default=20.0, help="fluid cell size of the paper preset")
     parser.add_argument("--check", help="bench_parallel.py output (JSON lines) to check the model against")
+    parser.add_argument("--check-invert", help="a cases/invert.py output folder to check the model against")
     args = parser.parse_args()
     if args.check:
         check(args.check, MEASURED)
+        print()
+    if args.check_invert:
+        check_invert(args.check_invert, MEASURED)
         print()
     report_paper([int(c) for c in args.cores.split(",")], args.cell_mm / 1000.0, MEASURED, CLUSTER)
 

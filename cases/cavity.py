@@ -156,7 +156,7 @@ def run(params, out_dir, comm=None, quiet=False):
 
 
 def main(argv):
-    params, out_dir = parse_case_args(Params(), argv, __doc__, default_out="runs/cavity")
+    params, out_dir, _ = parse_case_args(Params(), argv, __doc__, default_out="runs/cavity")
     summary = run(params, out_dir)
     if world().rank == 0:
         state = "steady" if summary["steady"] else "NOT steady (run.end_time_s reached)"

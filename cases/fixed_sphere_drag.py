@@ -175,7 +175,7 @@ def run(params, out_dir, comm=None, quiet=False):
 
 
 def main(argv):
-    params, out_dir = parse_case_args(Params(), argv, __doc__, default_out="runs/fixed_sphere_drag")
+    params, out_dir, _ = parse_case_args(Params(), argv, __doc__, default_out="runs/fixed_sphere_drag")
     summary = run(params, out_dir)
     if world().rank == 0:
         print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}))

@@ -48,6 +48,7 @@ from yade_scripts.launcher import leave_yade_launcher
 leave_yade_launcher()   # `yade -x` opens network servers; continue under /usr/bin/python3
 
 import importlib.util
+import json
 import math
 import sys
 from dataclasses import asdict, dataclass, field
@@ -61,9 +62,10 @@ from coupling.case import parse_case_args, require, require_positive
 from coupling.exchange import ExchangeGrid, StaticSolid
 from coupling.loop import CoupledLoop, DemOnFirstRank
 from coupling.run_output import RunOutput
-from coupling.simulation import Simulation
+from coupling.simulation import GuardError, Simulation
 from fluid.boundary import DischargeInflow, FreeOutflow, FreeSlipWall
 from fluid.grid import MacGrid
+from fluid.output import load_state, save_state
 from fluid.parallel import SlabDecomposition, world
 from fluid.solver import FluidSolver, PhaseProperties
 from yade_scripts import invert_scene
@@ -134,6 +136,15 @@ class Gauges:
 
 
 @dataclass(frozen=True)
+class Run(invert_scene.Run):
+    checkpoint_every_s: float = 0.1      # simulated time between checkpoints (DIR/checkpoints, the last two kept)
+
+    def __post_init__(self):
+        super().__post_init__()
+        require_positive(self, "checkpoint_every_s")
+
+
+@dataclass(frozen=True)
 class InvertCase:
     channel: Channel = field(default_factory=Channel)
     concrete: invert_scene.Concrete = field(default_factory=invert_scene.Concrete)
@@ -143,7 +154,14 @@ class InvertCase:
     fluid: FluidGrid = field(default_factory=FluidGrid)
     abrasion: invert_scene.Abrasion = field(default_factory=invert_scene.Abrasion)
     gauges: Gauges = field(default_factory=Gauges)
-    run: invert_scene.Run = field(default_factory=lambda: invert_scene.Run(end_time_s=0.3))
+    run: Run = field(default_factory=lambda: Run(end_time_s=0.3))
+
+    def __post_init__(self):
+        cell_m = self.concrete.sphere_diameter_m / self.fluid.cells_per_concrete_sphere
+        require(min(self.gravel.sizes_m) / cell_m >= MIN_CELLS_PER_STONE - 1e-9,
+                "gravel.sizes_m and fluid.cells_per_concrete_sphere",
+                f"must give at least {MIN_CELLS_PER_STONE} fluid cells across the smallest stone (the cell is "
+                f"{cell_m:g} m)", (self.gravel.sizes_m, self.fluid.cells_per_concrete_sphere))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -248,7 +266,6 @@ def build_fluid(p, grid, blocked, water_depth_m, comm):
 def build_dem(p, rng):
     """The YADE scene (rank 0): invert, walls, abrasion engine, gravel plan."""
     from yade import O, utils
-    from yade_scripts import gravel as gravel_lib
     from yade_scripts import materials
     O.reset()
     gravel_id, concrete_id = invert_scene.add_materials(p.concrete, p.gravel)
@@ -259,8 +276,7 @@ def build_dem(p, rng):
     for side in (-1.0, 1.0):     # smooth walls above the slopes; they meet stones only (mask)
         O.bodies.append(utils.wall(side * wall_y_m, axis=1, sense=-int(side), material=gravel_id,
                                    mask=materials.STONE_BIT))
-    total_mass = p.sediment.feed_rate_m3_s * p.run.end_time_s * p.gravel.density_kg_m3
-    plan = gravel_lib.plan_gravel(total_mass, p.gravel.sizes_m, p.gravel.mass_fractions, p.gravel.density_kg_m3, rng)
+    plan = gravel_plan(p, rng)
     time_steps = invert_scene.time_steps_s(plan, p.gravel, p.concrete, p.run.time_step_safety)
     engine = invert_scene.abrasion_engine(invert, p, gravel_id, time_steps, sets_time_step=False)
     O.dt = time_steps[0]
@@ -268,6 +284,27 @@ def build_dem(p, rng):
     return engine, plan, gravel_id
 
 
+def gravel_plan(p, rng):
+    """The stones of the whole run, drawn first from the run's generator (so a resumed run draws it again)."""
+    from yade_scripts import gravel as gravel_lib
+    total_mass = p.sediment.feed_rate_m3_s * p.run.end_time_s * p.gravel.density_kg_m3
+    return gravel_lib.plan_gravel(total_mass, p.gravel.sizes_m, p.gravel.mass_fractions, p.gravel.density_kg_m3, rng)
+
+
+def load_dem(scene_path):
+    """The abrasion engine (with its invert) of a scene a checkpoint saved (rank 0)."""
+    from yade import O
+    from yade_scripts import abrasion
+    engine = abrasion.load_scene(scene_path, sets_time_step=False)
+    O.trackEnergy = True
+    return engine
+
+
+# The coarsest grid the fluid's forces on a stone are computed on: two cells across its sieve size (the
+# default: 0.02 m cells, 0.04 m stones).  Coarser, a stone is one cell and the fluid sees no shape.
+MIN_CELLS_PER_STONE = 2
+IN_PLACE = 0                # yade_scripts.abrasion.IN_PLACE: the fate of a sphere still in the invert
+WATER_BALANCE_TOLERANCE = 1e-9   # of the volume held: the balance closes to ~1e-13 (round-off of the sums)
 FEED_GAP_M = 0.001      # a fed stone's lowest point lies this far above the bed, as if rolled in along it
 
 
@@ -337,7 +374,7 @@ class Traffic:
         self.stones = {}                    # clump id -> [volume m3, furthest x reached]
         self.fragments = set()
         self.passed_volume_m3 = np.zeros(len(section_x_m))
-        self.stones_fed = self.stones_passed = self.stones_lost = self.fragments_passed = 0
+        self.stones_fed = self.stones_passed = self.fragments_passed = 0
         self.removed_from_solid = []        # concrete sphere indices that left the invert since the last sync
 
     def enter(self, clump_ids):
@@ -359,7 +396,7 @@ class Traffic:
         if new:
             self.fragments.update(new)
             self.dem.add_bodies(new)
-        gone_stones, gone_fragments = [], []
+        gone_stones, gone_fragments, problem = [], [], None
         for body_id in self.dem.body_ids:
             x, _, z = O.bodies[body_id].state.pos
             if body_id in self.stones:
@@ -368,15 +405,16 @@ class Traffic:
                     newly = (self.section_x_m > record[1]) & (self.section_x_m <= x)
                     self.passed_volume_m3[newly] += record[0]
                     record[1] = x
-            if x > self.reach_length_m or x < -0.5 or z < -1.0:
+            if x > self.reach_length_m:
                 (gone_stones if body_id in self.stones else gone_fragments).append(body_id)
+            elif (x < -0.5 or z < -1.0) and problem is None:
+                kind = "stone" if body_id in self.stones else "fragment"
+                problem = (f"{kind} {body_id} left the domain other than through the outflow: its centre is at "
+                           f"x = {x:.3f} m, z = {z:.3f} m")
         if gone_stones or gone_fragments:
             from yade_scripts.invert_builder import retire
             for body_id in gone_stones:
-                if O.bodies[body_id].state.pos[0] > self.reach_length_m:
-                    self.stones_passed += 1
-                else:
-                    self.stones_lost += 1
+                self.stones_passed += 1
                 del self.stones[body_id]
             self.fragments_passed += len(gone_fragments)
             self.fragments.difference_update(gone_fragments)
@@ -384,10 +422,27 @@ class Traffic:
             for body_id in gone_stones + gone_fragments:
                 retire(body_id)
             engine.bodies_erased(gone_stones + gone_fragments)
+        return problem
 
     @property
     def stones_in_reach(self):
         return len(self.stones)
+
+    def state_dict(self):
+        ids = sorted(self.stones)
+        return {"stone_ids": np.array(ids, dtype=np.int64),
+                "stone_volume_m3": np.array([self.stones[i][0] for i in ids]),
+                "stone_furthest_x_m": np.array([self.stones[i][1] for i in ids]),
+                "fragment_ids": np.array(sorted(self.fragments), dtype=np.int64),
+                "passed_volume_m3": self.passed_volume_m3.copy(),
+                "counts": np.array([self.stones_fed, self.stones_passed, self.fragments_passed], dtype=np.int64)}
+
+    def load_state_dict(self, state):
+        self.stones = {int(i): [float(v), float(x)] for i, v, x in
+                       zip(state["stone_ids"], state["stone_volume_m3"], state["stone_furthest_x_m"])}
+        self.fragments = {int(i) for i in state["fragment_ids"]}
+        self.passed_volume_m3 = np.array(state["passed_volume_m3"], dtype=float)
+        self.stones_fed, self.stones_passed, self.fragments_passed = (int(v) for v in state["counts"])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -425,16 +480,24 @@ def section_flow(flow_section, fields, grid, face_index):
 # ----------------------------------------------------------------------------------------------
 # Run
 # ----------------------------------------------------------------------------------------------
-def run(p, out_dir, case_name="invert", comm=None, quiet=False):
-    """The coupled run; returns the summary (written to out_dir/summary.json by rank 0)."""
+def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
+    """The coupled run (resume: from the last checkpoint in out_dir); returns the summary (written to
+    out_dir/summary.json by rank 0)."""
     comm = world() if comm is None else comm
     rank0 = comm.rank == 0
     rng = np.random.default_rng(p.run.seed)
-    sim = Simulation(case_name, p, out_dir, comm=comm, seeds={"run.seed": p.run.seed}, quiet=quiet)
+    sim = Simulation(case_name, p, out_dir, comm=comm, seeds={"run.seed": p.run.seed}, quiet=quiet, resume=resume)
+    saved = None                                       # the checkpoint's case state (rank 0)
 
     with sim.timed("setup"), sim.aborting_all_ranks():
         engine = plan = gravel_id = None
-        if rank0:
+        if rank0 and sim.resume_from is not None:
+            engine = load_dem(sim.resume_from / "scene.yade")
+            plan, gravel_id = gravel_plan(p, rng), engine.fragment_material_id
+            with np.load(sim.resume_from / "case.npz") as z:
+                saved = {key: z[key] for key in z.files}
+            rng.bit_generator.state = json.loads(str(saved["rng_state"]))
+        elif rank0:
             engine, plan, gravel_id = build_dem(p, rng)
         centres, radius = comm.bcast((engine.invert.centres_m, engine.invert.radius_m) if rank0 else None, root=0)
         grid = fluid_grid(p, centres, radius)
@@ -447,7 +510,8 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False):
         dem = traffic = feeder = None
         if rank0:
             from yade_scripts.dem_driver import YadeDem
-            dem = YadeDem([], engine.stable_time_step_s, after_step=[engine.step])
+            body_ids = [] if saved is None else saved["dem_body_ids"].tolist()
+            dem = YadeDem(body_ids, engine.stable_time_step_s, after_step=[engine.step])
             section_x = np.arange(p.gauges.section_spacing_m, p.channel.reach_length_m + 1e-9, p.gauges.section_spacing_m)
             if not np.isclose(section_x[-1], p.channel.reach_length_m):
                 section_x = np.append(section_x, p.channel.reach_length_m)
@@ -455,12 +519,27 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False):
             engine.on_removed = traffic.concrete_removed
             velocity_in = float(np.max(fluid.ghosts.inflow_profile("x-")[0]))
             feeder = Feeder(p, plan, gravel_id, velocity_in, rng)
+            if saved is not None:
+                traffic.load_state_dict(saved)
+                feeder.next_stone, feeder.batches = (int(v) for v in saved["feeder_counts"])
+                feeder.fed_volume_m3 = float(saved["feeder_fed_volume_m3"])
+        if sim.resume_from is not None:              # the fluid's state, and the concrete gone from its solid
+            load_state(sim.resume_from / "fluid.h5", fluid)
+            gone = comm.bcast(np.flatnonzero(engine.fate != IN_PLACE) if rank0 else None, root=0)
+            if gone.size:
+                static.remove(gone)
         loop = CoupledLoop(fluid, DemOnFirstRank(dem, comm), static=static,
                            static_density_kg_m3=p.concrete.density_kg_m3)
         section_x = comm.bcast(traffic.section_x_m if rank0 else None, root=0)
         face_index = np.clip(np.round((section_x - grid.origin_m[0]) / grid.spacing_m[0]).astype(int), 1,
                              grid.shape[0] - 1)
         water_start_m3 = fluid.water_volume_m3()
+        if saved is not None:
+            loop.step_index, loop.time_s = int(saved["loop_counts"][0]), float(saved["loop_time_s"])
+            loop.dem_steps_total, loop.fluid_work_j = int(saved["loop_counts"][1]), float(saved["loop_fluid_work_j"])
+            water_start_m3 = float(saved["water_start_m3"])
+        loop_state = comm.bcast((loop.step_index, loop.time_s, loop.dem_steps_total) if rank0 else None, root=0)
+        loop.step_index, loop.time_s, loop.dem_steps_total = loop_state
 
     map_edges = None
     if rank0:
@@ -469,12 +548,19 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False):
         map_edges = (np.arange(0.0, p.channel.reach_length_m + 0.5 * cell, cell),
                      np.linspace(-half, half, max(2, round(2 * half / cell)) + 1))
     centre_band_m = p.channel.bottom_width_m / 6.0      # the central third of the bottom width
-    output = RunOutput(out_dir, grid, case_name, asdict(p), sim.provenance, GAUGE_UNITS, gauge_attributes={
-        "map_x_edges_m": map_edges[0], "map_y_edges_m": map_edges[1], "section_x_m": section_x,
-        "acceleration_beta": p.abrasion.acceleration_beta, "centre_band_half_width_m": centre_band_m,
-        "bottom_half_width_m": 0.5 * p.channel.bottom_width_m} if rank0 else {}, rank=comm.rank)
     gauges = {}                                        # the last record, for the summary
     water_history = []                                 # (time, mean depth, mean velocity over the sections)
+    if sim.resume_from is None:
+        output = RunOutput(out_dir, grid, case_name, asdict(p), sim.provenance, GAUGE_UNITS, gauge_attributes={
+            "map_x_edges_m": map_edges[0], "map_y_edges_m": map_edges[1], "section_x_m": section_x,
+            "acceleration_beta": p.abrasion.acceleration_beta, "centre_band_half_width_m": centre_band_m,
+            "bottom_half_width_m": 0.5 * p.channel.bottom_width_m} if rank0 else {}, rank=comm.rank)
+    else:
+        frames, records = comm.bcast(tuple(int(v) for v in saved["output_counts"]) if rank0 else None, root=0)
+        output = RunOutput.resume(out_dir, grid, GAUGE_UNITS, frames, records, rank=comm.rank)
+        if rank0:
+            gauges.update({key[len("gauge_"):]: saved[key] for key in saved if key.startswith("gauge_")})
+            water_history = [tuple(row) for row in saved["water_history"].tolist()]
 
     if rank0:
         print(f"{case_name}: reach {p.channel.reach_length_m:g} m, grid {grid.shape} of {grid.spacing_m[0]:g} m on "
@@ -485,15 +571,48 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False):
 
     def step():
         report = loop.step()
-        removed = None
+        news = None
         if rank0:
             with sim.timed("feed_and_outflow"):
-                traffic.update()
-            removed, traffic.removed_from_solid = traffic.removed_from_solid, []
-        removed = comm.bcast(removed, root=0)
+                problem = traffic.update()
+            news, traffic.removed_from_solid = (traffic.removed_from_solid, problem), []
+        removed, problem = comm.bcast(news, root=0)
         if removed:
             static.remove(np.array(removed, dtype=np.int64))
+        if problem:
+            raise GuardError(f"step {loop.step_index}, t = {loop.time_s:.6g} s: {problem}")
         return report.time_s
+
+    def save(folder):
+        """The case's parts of a checkpoint (every rank calls it): fluid, YADE scene, the rest.  The run
+        then goes on from the scene it saved, as a resumed run does: a scene continued after O.load
+        departs from the one continued in memory at round-off once new contacts form (YADE 2023.02a,
+        docs/yade.md; measured, 1e-5 of a stone's state 800 steps on), and impacts amplify it.  So a
+        run resumed from a scheduled checkpoint is the uninterrupted one bit for bit (one rank, one
+        thread)."""
+        nonlocal engine, dem
+        save_state(folder / "fluid.h5", fluid)
+        if not rank0:
+            return
+        engine.save_scene(folder / "scene.yade")
+        from yade_scripts.dem_driver import YadeDem
+        engine = load_dem(folder / "scene.yade")
+        engine.on_removed = traffic.concrete_removed
+        hook_s = dem.after_step_wall_s
+        dem = YadeDem(dem.body_ids, engine.stable_time_step_s, after_step=[engine.step])
+        dem.after_step_wall_s = hook_s
+        traffic.engine, traffic.dem, loop.dem.dem = engine, dem, dem
+        state = {"dem_body_ids": np.array(dem.body_ids, dtype=np.int64),
+                 "loop_counts": np.array([loop.step_index, loop.dem_steps_total], dtype=np.int64),
+                 "loop_time_s": np.array(loop.time_s), "loop_fluid_work_j": np.array(loop.fluid_work_j),
+                 "feeder_counts": np.array([feeder.next_stone, feeder.batches], dtype=np.int64),
+                 "feeder_fed_volume_m3": np.array(feeder.fed_volume_m3),
+                 "rng_state": np.array(json.dumps(rng.bit_generator.state)),
+                 "water_start_m3": np.array(water_start_m3),
+                 "water_history": np.array(water_history, dtype=float).reshape(-1, 3),
+                 "output_counts": np.array([output.frames, output.gauge_records], dtype=np.int64),
+                 **traffic.state_dict(), **{f"gauge_{key}": np.asarray(value) for key, value in gauges.items()}}
+        np.savez(folder / "case.npz", **state)
 
     def feed(_time_s):
         if rank0:
@@ -503,54 +622,63 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False):
     def record(time_s):
         with sim.timed("output"):
             fields = fluid.gather_fields()
-            if not rank0:
-                return
-            from yade import O
-            from yade_scripts.stream import kinetic_energy_j, stone_frame
-            summary = engine.summary()
-            depth_map = engine.abrasion_depth_m(*map_edges)
-            y_centres = 0.5 * (map_edges[1][1:] + map_edges[1][:-1])
-            area, discharge, velocity, depth = section_flow(flow_section, fields, grid, face_index)
-            stone_ids = list(traffic.stones)
-            gravity = invert_scene.gravity_in_channel_frame(p.channel.bed_slope)
-            potential = -sum(O.bodies[b].state.mass * float(np.dot(gravity, tuple(O.bodies[b].state.pos)))
-                             for b in stone_ids)
-            energy = dict(O.energy.items())
-            gauges.update(
-                time_s=time_s, stones_fed=traffic.stones_fed, stones_passed=traffic.stones_passed,
-                stones_in_reach=traffic.stones_in_reach, fragments_in_reach=len(traffic.fragments),
-                fed_volume_m3=feeder.fed_volume_m3, passed_volume_m3=traffic.passed_volume_m3.copy(),
-                passed_equivalent_volume_m3=p.abrasion.acceleration_beta * traffic.passed_volume_m3,
-                water_depth_m=depth, mean_velocity_m_s=velocity, section_discharge_m3_s=discharge,
-                water_volume_m3=float(fields["phi"].sum()) * grid.cell_volume_m3,
-                water_inflow_total_m3=fluid.water_inflow_total_m3,
-                abrasion_depth_m=depth_map,
-                centre_line_depth_m=depth_map[:, np.abs(y_centres) <= centre_band_m].mean(axis=1),
-                cross_section_depth_m=depth_map.mean(axis=0),
-                worn_volume_m3=summary["worn_volume_m3"], fractured_volume_m3=summary["fractured_volume_m3"],
-                abraded_volume_m3=summary["abraded_volume_m3"], lost_energy_j=summary["lost_energy_j"],
-                booked_energy_j=summary["booked_energy_j"],
-                gravel_kinetic_energy_j=kinetic_energy_j(stone_ids), gravel_potential_energy_j=potential,
-                fluid_work_on_bodies_j=loop.fluid_work_j, stone_concrete_contact_loss_j=engine.lost_energy_j,
-                yade_plastic_dissipation_j=float(energy.get("plastDissip", 0.0)),
-                yade_viscous_damping_j=float(energy.get("viscDamp", 0.0)),
-                yade_elastic_potential_j=float(energy.get("elastPotential", 0.0)))
-            output.append_gauges(**gauges)
-            water_history.append((time_s, float(depth.mean()), float(velocity.mean())))
-            velocity_c = np.stack([0.5 * (fields["u"][1:] + fields["u"][:-1]),
-                                   0.5 * (fields["v"][:, 1:] + fields["v"][:, :-1]),
-                                   0.5 * (fields["w"][:, :, 1:] + fields["w"][:, :, :-1])])
-            members, member_radius, member_data = stone_frame(stone_ids)
-            fragments = stone_frame(sorted(traffic.fragments))
-            inv = engine.invert
-            output.write_frame(time_s, {"phi": fields["phi"], "velocity_m_s": velocity_c,
-                                        "pressure_pa": fields["pressure_Pa"], "alpha_s": fields["alpha_s"]}, {
-                "gravel": {"position_m": members, "radius_m": member_radius, **member_data},
-                "fragments": {"position_m": fragments[0], "radius_m": fragments[1],
-                              "velocity_m_s": fragments[2]["velocity_m_s"]},
-                "concrete": {"position_m": inv.centres_m, "radius_m": np.full(len(inv.ids), inv.radius_m),
-                             "gamma_f": engine.gamma_f(), "present": inv.present.astype(np.int64),
-                             "booked_energy_j": engine.booked_energy_j}})
+            problem = comm.bcast(write_record(time_s, fields) if rank0 else None, root=0)
+        if problem:
+            raise GuardError(f"step {loop.step_index}, t = {time_s:.6g} s: {problem}")
+
+    def write_record(time_s, fields):
+        """Gauges and a frame (rank 0); returns what is wrong with the water balance, if anything."""
+        from yade import O
+        from yade_scripts.stream import kinetic_energy_j, stone_frame
+        summary = engine.summary()
+        depth_map = engine.abrasion_depth_m(*map_edges)
+        y_centres = 0.5 * (map_edges[1][1:] + map_edges[1][:-1])
+        area, discharge, velocity, depth = section_flow(flow_section, fields, grid, face_index)
+        stone_ids = list(traffic.stones)
+        gravity = invert_scene.gravity_in_channel_frame(p.channel.bed_slope)
+        potential = -sum(O.bodies[b].state.mass * float(np.dot(gravity, tuple(O.bodies[b].state.pos)))
+                         for b in stone_ids)
+        energy = dict(O.energy.items())
+        gauges.update(
+            time_s=time_s, stones_fed=traffic.stones_fed, stones_passed=traffic.stones_passed,
+            stones_in_reach=traffic.stones_in_reach, fragments_in_reach=len(traffic.fragments),
+            fed_volume_m3=feeder.fed_volume_m3, passed_volume_m3=traffic.passed_volume_m3.copy(),
+            passed_equivalent_volume_m3=p.abrasion.acceleration_beta * traffic.passed_volume_m3,
+            water_depth_m=depth, mean_velocity_m_s=velocity, section_discharge_m3_s=discharge,
+            water_volume_m3=float(fields["phi"].sum()) * grid.cell_volume_m3,
+            water_inflow_total_m3=fluid.water_inflow_total_m3,
+            abrasion_depth_m=depth_map,
+            centre_line_depth_m=depth_map[:, np.abs(y_centres) <= centre_band_m].mean(axis=1),
+            cross_section_depth_m=depth_map.mean(axis=0),
+            worn_volume_m3=summary["worn_volume_m3"], fractured_volume_m3=summary["fractured_volume_m3"],
+            abraded_volume_m3=summary["abraded_volume_m3"], lost_energy_j=summary["lost_energy_j"],
+            booked_energy_j=summary["booked_energy_j"],
+            gravel_kinetic_energy_j=kinetic_energy_j(stone_ids), gravel_potential_energy_j=potential,
+            fluid_work_on_bodies_j=loop.fluid_work_j, stone_concrete_contact_loss_j=engine.lost_energy_j,
+            yade_plastic_dissipation_j=float(energy.get("plastDissip", 0.0)),
+            yade_viscous_damping_j=float(energy.get("viscDamp", 0.0)),
+            yade_elastic_potential_j=float(energy.get("elastPotential", 0.0)))
+        output.append_gauges(**gauges)
+        water_history.append((time_s, float(depth.mean()), float(velocity.mean())))
+        error_m3 = gauges["water_inflow_total_m3"] - (gauges["water_volume_m3"] - water_start_m3)
+        velocity_c = np.stack([0.5 * (fields["u"][1:] + fields["u"][:-1]),
+                               0.5 * (fields["v"][:, 1:] + fields["v"][:, :-1]),
+                               0.5 * (fields["w"][:, :, 1:] + fields["w"][:, :, :-1])])
+        members, member_radius, member_data = stone_frame(stone_ids)
+        fragments = stone_frame(sorted(traffic.fragments))
+        inv = engine.invert
+        output.write_frame(time_s, {"phi": fields["phi"], "velocity_m_s": velocity_c,
+                                    "pressure_pa": fields["pressure_Pa"], "alpha_s": fields["alpha_s"]}, {
+            "gravel": {"position_m": members, "radius_m": member_radius, **member_data},
+            "fragments": {"position_m": fragments[0], "radius_m": fragments[1],
+                          "velocity_m_s": fragments[2]["velocity_m_s"]},
+            "concrete": {"position_m": inv.centres_m, "radius_m": np.full(len(inv.ids), inv.radius_m),
+                         "gamma_f": engine.gamma_f(), "present": inv.present.astype(np.int64),
+                         "booked_energy_j": engine.booked_energy_j}})
+        if abs(error_m3) > WATER_BALANCE_TOLERANCE * gauges["water_volume_m3"]:
+            return (f"the water volume drifted by {error_m3:.3e} m3 (in - out - change held), more than "
+                    f"{WATER_BALANCE_TOLERANCE:g} of the {gauges['water_volume_m3']:.4g} m3 held")
+        return None
 
     def progress():
         if not rank0:
@@ -561,7 +689,10 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False):
 
     sim.every(p.sediment.feed_interval_s, feed, "feed")
     sim.every(p.run.output_interval_s, record, "output")
+    sim.checkpoints(p.run.checkpoint_every_s, save)
     sim.run(step, p.run.end_time_s, progress=progress)
+    if comm.bcast(gauges.get("time_s") != loop.time_s if rank0 else None, root=0):
+        record(loop.time_s)                          # the summary's figures are those of the end
     output.close()
 
     summary = {}
@@ -615,7 +746,7 @@ def _summary(p, loop, engine, traffic, gauges, water_history, water_start_m3, sp
         "water_volume_error_m3": float(gauges["water_inflow_total_m3"] - (water_now - water_start_m3)),
         "water_volume_m3": water_now,
         "stones_fed": traffic.stones_fed, "stones_passed": traffic.stones_passed,
-        "stones_in_reach": traffic.stones_in_reach, "stones_lost": traffic.stones_lost,
+        "stones_in_reach": traffic.stones_in_reach,
         "fragments_passed": traffic.fragments_passed,
         "fed_volume_m3": gauges["fed_volume_m3"], "passed_volume_m3": passed_m3,
         "passed_equivalent_volume_m3": p.abrasion.acceleration_beta * passed_m3,
@@ -642,8 +773,8 @@ def _draw_figures(out_dir):
 
 
 def main(argv, defaults=InvertCase(), case_name="invert", default_out="runs/invert", description=__doc__):
-    p, out_dir = parse_case_args(defaults, argv, description, default_out=default_out)
-    return run(p, out_dir, case_name=case_name)
+    p, out_dir, resume = parse_case_args(defaults, argv, description, default_out=default_out, resumable=True)
+    return run(p, out_dir, case_name=case_name, resume=resume)
 
 
 if __name__ == "__main__":

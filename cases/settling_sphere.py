@@ -240,7 +240,7 @@ def run(params, out_dir, quiet=False, comm=None):
 
 
 def main(argv):
-    params, out_dir = parse_case_args(Params(), argv, __doc__, default_out="runs/settling_sphere")
+    params, out_dir, _ = parse_case_args(Params(), argv, __doc__, default_out="runs/settling_sphere")
     summary = run(params, out_dir)
     if world().rank == 0:
         print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}))

@@ -179,7 +179,7 @@ class Phases:
 
 
 def main(argv):
-    p, out_dir = parse_case_args(StaticVsMoving(), argv, __doc__, default_out="runs/static_vs_moving")
+    p, out_dir, _ = parse_case_args(StaticVsMoving(), argv, __doc__, default_out="runs/static_vs_moving")
     sim = Simulation("static_vs_moving", p, out_dir)
     with sim.timed("setup"):
         engine, stones = build(p)

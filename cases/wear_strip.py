@@ -223,7 +223,7 @@ class DemBlock:
 
 
 def main(argv):
-    p, out_dir = parse_case_args(WearStripCase(), argv, __doc__, default_out="runs/wear_strip")
+    p, out_dir, _ = parse_case_args(WearStripCase(), argv, __doc__, default_out="runs/wear_strip")
     rng = np.random.default_rng(p.run.seed)
     sim = Simulation("wear_strip", p, out_dir, seeds={"run.seed": p.run.seed})
     with sim.timed("setup"):

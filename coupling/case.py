@@ -12,9 +12,9 @@ A case file declares its defaults as nested frozen dataclasses, e.g.
 
 and reads the command line with
 
-    params, out_dir = parse_case_args(InvertCase(), sys.argv[1:], __doc__)
+    params, out_dir, resume = parse_case_args(InvertCase(), sys.argv[1:], __doc__)
 
-which understands `--set section.key=value` (repeatable) and `--out DIR`.  A value is parsed by
+which understands `--set section.key=value` (repeatable), `--out DIR` and `--resume`.  A value is parsed by
 the type annotation of its field (float, int, bool, str, or a tuple of them written with commas:
 `--set box.size_m=0.1,0.1,0.16`).  An unknown key, a value of the wrong type or one that the
 dataclass's own checks reject stops the case with a message naming the key, before anything is
@@ -111,7 +111,9 @@ def _override(params, path, text, full_key):
     try:
         return dataclasses.replace(params, **{name: new_value})
     except ValueError as err:
-        section = full_key.rsplit(".", 1)[0] + "." if "." in full_key else ""
+        # a check across sections names its keys in full (section.key ...); the others are the section's
+        first_word = str(err).split(" ", 1)[0]
+        section = full_key.rsplit(".", 1)[0] + "." if "." in full_key and "." not in first_word else ""
         raise CaseArgumentError(f"--set {full_key}={text}: {section}{err}") from None
 
 
@@ -126,9 +128,13 @@ def apply_overrides(params, assignments):
     return params
 
 
-def parse_case_args(defaults, argv, description, default_out="runs/case"):
-    """Command line of a case: returns (params, out_dir).  Exits with status 2 and a message
-    naming the parameter on any bad input; creates nothing."""
+def parse_case_args(defaults, argv, description, default_out="runs/case", resumable=False):
+    """Command line of a case: returns (params, out_dir, resume).  Exits with status 2 and a message
+    naming the parameter on any bad input; creates nothing.
+
+    `--resume` continues the run in `--out DIR` from its last checkpoint (a case that writes them
+    says `resumable`); it is refused when DIR holds no run, or one whose parameters differ from
+    this command line's (the message names every difference)."""
     parser = argparse.ArgumentParser(
         description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="parameters (--set KEY=VALUE):\n  " + "\n  ".join(
@@ -136,12 +142,48 @@ def parse_case_args(defaults, argv, description, default_out="runs/case"):
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override one parameter (repeatable)")
     parser.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its last checkpoint (same parameters)")
     args = parser.parse_args(argv)
     try:
         params = apply_overrides(defaults, args.set)
     except CaseArgumentError as err:
         parser.exit(2, f"error: {err}\n")
-    return params, Path(args.out)
+    out_dir = Path(args.out)
+    if args.resume:
+        if not resumable:
+            parser.exit(2, "error: --resume: this case writes no checkpoints, so it cannot be resumed\n")
+        problem = resume_mismatch(out_dir, params)
+        if problem:
+            parser.exit(2, f"error: --resume {out_dir}: {problem}\n")
+    return params, out_dir, bool(args.resume)
+
+
+def resume_mismatch(out_dir, params):
+    """Why a run in out_dir cannot be continued with `params` (None if it can)."""
+    try:
+        record = json.loads((Path(out_dir) / "params.json").read_text())
+    except FileNotFoundError:
+        return "no run to resume there (no params.json)"
+    except ValueError as err:
+        return f"its params.json cannot be read ({err})"
+    now = json.loads(json.dumps(dataclasses.asdict(params), default=_json_value))
+    differences = [f"{key}: {old!r} in the folder, {new!r} now" for key, old, new in _differences(record["parameters"], now)]
+    if differences:
+        return "the parameters differ from the run's: " + "; ".join(differences)
+    if not any((Path(out_dir) / "checkpoints").glob("step-*")):
+        return "the run wrote no checkpoint to resume from"
+    return None
+
+
+def _differences(old, new, prefix=""):
+    keys = sorted(set(old) | set(new))
+    for key in keys:
+        a, b = old.get(key, "(absent)"), new.get(key, "(absent)")
+        if isinstance(a, dict) and isinstance(b, dict):
+            yield from _differences(a, b, prefix + key + ".")
+        elif a != b:
+            yield prefix + key, a, b
 
 
 def _lookup(params, dotted):

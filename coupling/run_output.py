@@ -22,6 +22,11 @@ collections, one per frame, holding the `fluid` 3DCoRectMesh and one Polyvertex 
 set.  A set with no particles in a frame is left out of that frame's XDMF (an empty Polyvertex grid
 is not valid XDMF), but its empty arrays are in the HDF5.  Gauges are not in the XDMF.
 
+A run resumed from a checkpoint continues the same file (RunOutput.resume): the checkpoint records
+how many complete frames and gauge records the file held when it was taken (the `frames` and
+`gauge_records` properties), and resuming deletes the frames and cuts the gauge rows written after
+that, so that the resumed run writes each of them again exactly once.
+
 Only rank 0 writes.  The other MPI ranks construct the writer with the same arguments (which are
 checked on every rank, so a mistake stops all ranks alike) and call the same methods, which do
 nothing there: the fields and particles are gathered onto rank 0 before they are written.
@@ -78,6 +83,66 @@ def _point_array(set_name, name, value, n_points):
     return value
 
 
+def _gauge_units(gauge_units):
+    """gauge_units as a dict, checked: gauge name -> unit string."""
+    gauge_units = dict(gauge_units)
+    for name, units in gauge_units.items():
+        _check_name("gauge_units key", name)
+        if not isinstance(units, str):
+            raise ValueError(f"gauge_units[{name!r}] must be a unit string (got {units!r})")
+    return gauge_units
+
+
+def _check_grid(grid_group, grid, path):
+    """That the /grid attributes of a file being resumed are `grid`'s, or an error naming the first
+    that differs.  Exact: both come from the same parameters, and float64 is stored exactly."""
+    for name, dtype in (("origin_m", np.float64), ("spacing_m", np.float64), ("shape", np.int64)):
+        stored = np.asarray(grid_group.attrs[name])
+        given = np.asarray(getattr(grid, name), dtype=dtype)
+        if stored.shape != given.shape or not np.array_equal(stored, given):
+            raise ValueError(f"grid {name} differs: {path} has {stored.tolist()}, the resumed run's grid "
+                             f"{given.tolist()}")
+
+
+def _read_frame(frame_groups, number, frames, path):
+    """The entry of RunOutput._frames for the complete frame `number` of a file being resumed at
+    `frames` frames, read back from its group: time, fluid field kinds (by the dataset's rank: 3
+    scalar, 4 vector) and particle set layouts, in the order written (that of the group)."""
+    group = frame_groups.get(f"{number:06d}")
+    if group is None or not group.attrs.get("complete", False):
+        raise ValueError(f"frames: {path} holds {number} complete frames, fewer than the {frames} to "
+                         "resume from")
+    kinds, layouts = {}, {}
+    for member_name, member in group.items():
+        if member_name == FLUID_GROUP:
+            kinds = {name: "Scalar" if dataset.ndim == 3 else "Vector" for name, dataset in member.items()}
+        else:
+            layouts[member_name] = {name: (dataset.shape, dataset.dtype) for name, dataset in member.items()}
+    return group.name.rsplit("/", 1)[1], float(group.attrs["time_s"]), kinds, layouts
+
+
+def _check_gauges(gauges, gauge_units, gauge_records, path):
+    """That every gauge dataset of a file being resumed has at least `gauge_records` rows and the
+    units that `gauge_units` gives it, or an error naming the gauge; its shapes of one record.  With
+    gauge_records = 0 nothing is checked: the datasets will be deleted."""
+    if gauge_records == 0:
+        return {}
+    if len(gauges) == 0:
+        raise ValueError(f"gauges: {path} holds no gauge records, fewer than the {gauge_records} to resume from")
+    shapes = {}
+    for name, dataset in gauges.items():
+        if dataset.shape[0] < gauge_records:
+            raise ValueError(f"gauge {name!r}: {path} holds {dataset.shape[0]} records, fewer than the "
+                             f"{gauge_records} to resume from")
+        units = dataset.attrs["units"]
+        if name not in gauge_units:
+            raise ValueError(f"gauge {name!r} of {path} has no units in gauge_units (known: {sorted(gauge_units)})")
+        if gauge_units[name] != units:
+            raise ValueError(f"gauge {name!r} has units {units!r} in {path}, {gauge_units[name]!r} in gauge_units")
+        shapes[name] = dataset.shape[1:]
+    return shapes
+
+
 def _xdmf_number_type(dtype):
     return "Int" if dtype == np.int64 else "Float"
 
@@ -115,7 +180,9 @@ class RunOutput:
     dicts are stored as JSON strings.  gauge_units: gauge name -> unit string, for every gauge that
     `append_gauges` will be given.  gauge_attributes: constants that describe the gauges (name ->
     number or numeric array, e.g. the edges of a wear map), stored as attributes of /gauges.
-    rank: this process's MPI rank; on ranks other than 0 every method does nothing."""
+    rank: this process's MPI rank; on ranks other than 0 every method does nothing.
+
+    A run resumed from a checkpoint continues its file with `RunOutput.resume` instead."""
 
     def __init__(self, out_dir, grid, case_name, parameters, provenance, gauge_units, gauge_attributes=None,
                  rank=0):
@@ -123,11 +190,7 @@ class RunOutput:
             raise ValueError(f"case_name must be a non-empty string (got {case_name!r})")
         parameters_json = _json("parameters", parameters)
         provenance_json = _json("provenance", provenance)
-        self.gauge_units = dict(gauge_units)
-        for name, units in self.gauge_units.items():
-            _check_name("gauge_units key", name)
-            if not isinstance(units, str):
-                raise ValueError(f"gauge_units[{name!r}] must be a unit string (got {units!r})")
+        gauge_units = _gauge_units(gauge_units)
         gauge_attributes = dict(gauge_attributes or {})
         for name, value in gauge_attributes.items():
             if not isinstance(name, str) or not name:
@@ -138,15 +201,7 @@ class RunOutput:
                 kind = "O"
             if kind not in "biuf":
                 raise ValueError(f"gauge_attributes[{name!r}] must be a number or numeric array (got {value!r})")
-        self.grid = grid
-        self.writes = rank == 0
-        self.out_dir = Path(out_dir)
-        self.path = self.out_dir / "run.h5"
-        self.xdmf_path = self.out_dir / "run.xdmf"
-        self._frames = []  # complete frames: (group name, time_s, {field: kind}, {set: {array: (shape, dtype)}})
-        self._gauge_shapes = None  # gauge name -> shape of one record, fixed by the first record
-        self._gauge_records = 0
-        self._closed = False
+        self._init_state(out_dir, grid, gauge_units, rank)
         if not self.writes:
             return
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -203,13 +258,14 @@ class RunOutput:
             frames = f["frames"]
             if frame_name in frames:   # left without `complete` by a write that failed
                 del frames[frame_name]
-            group = frames.create_group(frame_name)
+            # track_order: the members keep the order given, which resume() reads back for the XDMF
+            group = frames.create_group(frame_name, track_order=True)
             group.attrs["time_s"] = time_s
-            fluid = group.create_group(FLUID_GROUP)
+            fluid = group.create_group(FLUID_GROUP, track_order=True)
             for name, value in fluid_fields.items():
                 fluid.create_dataset(name, data=to_xdmf_order(value, kinds[name]))
             for set_name, stored in sets.items():
-                set_group = group.create_group(set_name)
+                set_group = group.create_group(set_name, track_order=True)
                 for name, value in stored.items():
                     set_group.create_dataset(name, data=value)
             group.attrs["complete"] = True
@@ -263,12 +319,74 @@ class RunOutput:
 
     @property
     def frames(self):
-        """Number of complete frames written."""
+        """Number of complete frames in the file (those of the run it resumed included); the next
+        frame written is numbered this.  A checkpoint records it, for `resume`.  0 on ranks other
+        than 0."""
         return len(self._frames)
 
     @property
     def gauge_records(self):
+        """Number of whole gauge records in the file (those of the run it resumed included).  A
+        checkpoint records it, for `resume`.  0 on ranks other than 0."""
         return self._gauge_records
+
+    @classmethod
+    def resume(cls, out_dir, grid, gauge_units, frames, gauge_records, rank=0):
+        """The output of a run resumed from a checkpoint, continuing `out_dir`/run.h5: the
+        checkpoint was taken when the file held `frames` complete frames and `gauge_records` gauge
+        records (the properties of the same names, recorded in the checkpoint).
+
+        The file must exist, with the grid `grid` (else ValueError naming the attribute that
+        differs), at least `frames` complete frames (000000 up to `frames` - 1) and at least
+        `gauge_records` rows of every gauge, each gauge with the same units in `gauge_units` (else
+        ValueError naming what is short or differs).  These checks read the file only, so a bad
+        checkpoint leaves it as it was.  Then every frame numbered `frames` or higher (complete,
+        or left without `complete` by the crash) is deleted and every gauge dataset cut to
+        `gauge_records` rows (which also drops a record that the crash left half-written), so the
+        next `write_frame` writes frame `frames` and the next `append_gauges` row
+        `gauge_records`.  With `gauge_records` = 0 the gauge datasets are deleted instead, and the
+        next record fixes the names and shapes again, as in a new file.  The file's attributes
+        (case, parameters, provenance: those of the first run; resuming records nothing of its
+        own) and those of /gauges are kept.
+
+        The XDMF is rewritten at once from the kept frames, read back from the file (time, fluid
+        fields, particle sets and their arrays), before anything is deleted: at every moment it
+        lists only frames that are in the file and complete.  A crash while resuming leaves a file
+        that the same call resumes again.  HDF5 does not reclaim the space of deleted groups and
+        cut rows: the file keeps its size (`h5repack run.h5 packed.h5` copies it without them).
+
+        rank: this process's MPI rank; ranks other than 0 check the arguments, read nothing and
+        get an object whose methods do nothing, as the constructor's."""
+        gauge_units = _gauge_units(gauge_units)
+        for what, value in (("frames", frames), ("gauge_records", gauge_records)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{what} must be a non-negative integer (got {value!r})")
+        frames, gauge_records = int(frames), int(gauge_records)
+        self = cls.__new__(cls)
+        self._init_state(out_dir, grid, gauge_units, rank)
+        if not self.writes:
+            return self
+        if not self.path.is_file():
+            raise FileNotFoundError(f"no run file {self.path} to resume")
+        with h5py.File(self.path, "r") as f:
+            _check_grid(f["grid"], grid, self.path)
+            self._frames = [_read_frame(f["frames"], number, frames, self.path) for number in range(frames)]
+            gauge_shapes = _check_gauges(f["gauges"], gauge_units, gauge_records, self.path)
+        self._gauge_records = gauge_records
+        self._gauge_shapes = gauge_shapes if gauge_records > 0 else None
+        self._write_xdmf()
+        with h5py.File(self.path, "a") as f:
+            frame_groups = f["frames"]
+            for frame_name in list(frame_groups):
+                if frame_name.isdigit() and int(frame_name) >= frames:
+                    del frame_groups[frame_name]
+            gauges = f["gauges"]
+            for name in list(gauges):
+                if gauge_records == 0:
+                    del gauges[name]
+                else:
+                    gauges[name].resize(gauge_records, axis=0)
+        return self
 
     def close(self):
         """End the run's output: the file is already closed and complete; later writes are errors."""
@@ -279,6 +397,20 @@ class RunOutput:
 
     def __exit__(self, *exc):
         self.close()
+
+    def _init_state(self, out_dir, grid, gauge_units, rank):
+        """The state of a writer with no frames and no gauge records, shared by the constructor and
+        resume (which then reads the file's)."""
+        self.gauge_units = gauge_units
+        self.grid = grid
+        self.writes = rank == 0
+        self.out_dir = Path(out_dir)
+        self.path = self.out_dir / "run.h5"
+        self.xdmf_path = self.out_dir / "run.xdmf"
+        self._frames = []  # complete frames: (group name, time_s, {field: kind}, {set: {array: (shape, dtype)}})
+        self._gauge_shapes = None  # gauge name -> shape of one record, fixed by the first record
+        self._gauge_records = 0
+        self._closed = False
 
     def _check_open(self, method):
         if self._closed:

@@ -25,13 +25,28 @@ What the driver owns, so that no case writes it again:
   aborts every rank (MPI_Abort), so that no rank waits for ever in a collective; on one rank
   it is raised as it is;
 - for a case that runs on one process (the DEM-only ones), `run_on_first_rank`: under mpirun
-  rank 0 runs it and the other ranks wait for it asleep.
+  rank 0 runs it and the other ranks wait for it asleep;
+- checkpoints (`checkpoints(every_s, save)`): every `every_s` of simulated time, after the other
+  actions of that step, the case's `save(folder)` writes its parts (collectively) into a folder
+  of `DIR/checkpoints` (coupling/checkpoint.py: atomic, the last two kept, checksummed) beside the
+  driver's own state (clock, step count, the actions' next times).  A resumed run
+  (`Simulation(..., resume=True)`) finds the newest checkpoint whose files are as written
+  (`resume_from`; an older one, saying why, when the newest is damaged); the case loads its
+  parts from it, and `run` restores the driver's state, so the schedule goes on as if the run had
+  not stopped;
+- SIGINT and SIGTERM: the run finishes its step, writes a checkpoint and stops, saying how to
+  resume;
+- on an error: a diagnostic checkpoint (`DIR/checkpoints/diagnostic-<step>`, never resumed from)
+  when the error is one every rank raises together (`GuardError`, or any error on one rank), then
+  the error, naming it.
 """
 import contextlib
 import dataclasses
 import json
 import os
 import platform
+import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -41,6 +56,7 @@ from pathlib import Path
 from fluid.parallel import SingleRank, import_mpi, launched_ranks, wait_asleep
 
 from .case import write_params, write_summary
+from .checkpoint import CheckpointStore
 from .progress import ProgressLog
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -87,6 +103,12 @@ def provenance(comm=None, seeds=None):
             "argv": list(sys.argv), "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
+class GuardError(RuntimeError):
+    """A check of the run's health failed (a particle left the domain, water was lost, ...); raised
+    on every rank at the same step, so that a diagnostic checkpoint can be written before the stop.
+    The message names the quantity, the step and the place."""
+
+
 @dataclasses.dataclass
 class _Action:
     interval_s: float
@@ -99,7 +121,7 @@ class Simulation:
     """One run of a case (module doc).  comm: the ranks (None: one); params: the case's frozen
     parameters (dataclass), written to params.json; seeds: the random seeds to record."""
 
-    def __init__(self, case_name, params, out_dir, comm=None, seeds=None, quiet=False):
+    def __init__(self, case_name, params, out_dir, comm=None, seeds=None, quiet=False, resume=False):
         self.case_name = case_name
         self.params = params
         self.out_dir = Path(out_dir)
@@ -114,7 +136,13 @@ class Simulation:
         self.steps = 0
         self.progress = None
         self.stopped = None
-        if self.writes:
+        self.store = CheckpointStore(self.out_dir / "checkpoints", keep=2)
+        self._save = None
+        self._signal = None
+        self.resume_from = None
+        if resume:
+            self.resume_from = self._find_checkpoint()
+        elif self.writes:
             write_params(self.out_dir, params, case_name, provenance=self.provenance)
 
     # --- timing ----------------------------------------------------------------------------
@@ -134,6 +162,68 @@ class Simulation:
     def wall_time_s(self):
         return time.perf_counter() - self._started
 
+    # --- checkpoints ------------------------------------------------------------------------
+    def checkpoints(self, every_s, save):
+        """Checkpoint every `every_s` of simulated time (module doc); save(folder): the case's parts,
+        called on every rank with the same folder."""
+        if not every_s > 0:
+            raise ValueError(f"run.checkpoint_every_s must be > 0 (got {every_s!r})")
+        self._save = save
+        self._checkpoint_action = _Action(float(every_s), self.checkpoint, "checkpoint", float(every_s))
+
+    def _find_checkpoint(self):
+        """The newest checkpoint whose files are as written (rank 0 looks, every rank gets it)."""
+        found = None
+        if self.writes:
+            notes, found = [], None
+            for folder, problem in self.store.usable():
+                if problem is None:
+                    found = folder
+                    break
+                notes.append(f"{folder.name}: {problem}")
+            for note in notes:
+                print(f"{self.case_name}: checkpoint {note}; using an older one", file=sys.stderr, flush=True)
+            found = str(found) if found else f"no usable checkpoint in {self.store.folder} ({'; '.join(notes) or 'none'})"
+        found = self.comm.bcast(found, root=0)
+        if not Path(found).is_dir():
+            raise FileNotFoundError(found)
+        if self.writes and not self.quiet:
+            print(f"{self.case_name}: resuming from {found}", flush=True)
+        return Path(found)
+
+    def checkpoint(self, _time_s=None, folder=None):
+        """Write a checkpoint now (collective): the case's parts, then the driver's state."""
+        if self._save is None:
+            return None
+        with self.timed("checkpoint"):
+            diagnostic = folder is not None
+            if self.writes and folder is None:
+                folder = self.store.begin(self.steps)
+            folder = Path(self.comm.bcast(None if folder is None else str(folder), root=0))
+            if self.writes:
+                folder.mkdir(parents=True, exist_ok=True)
+            wait_asleep(self.comm)
+            self._save(folder)
+            wait_asleep(self.comm)
+            if self.writes:
+                state = {"time_s": self.time_s, "steps": self.steps,
+                         "next_time_s": {a.name: a.next_time_s for a in self._schedule()}}
+                (folder / "driver.json").write_text(json.dumps(state, indent=1) + "\n")
+                if not diagnostic:
+                    folder = self.store.commit(folder)
+            return folder
+
+    def _schedule(self):
+        return self._actions + ([self._checkpoint_action] if self._save is not None else [])
+
+    def _restore(self, folder):
+        state = json.loads((Path(folder) / "driver.json").read_text())
+        self.time_s, self.steps = float(state["time_s"]), int(state["steps"])
+        for action in self._schedule():
+            if action.name not in state["next_time_s"]:
+                raise KeyError(f"{folder}: the checkpoint has no schedule for {action.name!r}")
+            action.next_time_s = float(state["next_time_s"][action.name])
+
     # --- schedule ---------------------------------------------------------------------------
     def every(self, interval_s, action, name):
         """Run action(time_s) at t = 0 and after each step that passes a multiple of interval_s."""
@@ -142,11 +232,12 @@ class Simulation:
         self._actions.append(_Action(float(interval_s), action, name))
 
     def _due(self, time_s):
-        for item in self._actions:
+        for item in self._schedule():
             if time_s >= item.next_time_s * (1 - 1e-12) - 1e-15:
-                item.action(time_s)
+                # the next time first: a checkpoint taken by this or a later action records it
                 while item.next_time_s <= time_s * (1 + 1e-12) + 1e-15:
                     item.next_time_s += item.interval_s
+                item.action(time_s)
 
     # --- the run ----------------------------------------------------------------------------
     def stop(self, reason):
@@ -162,19 +253,75 @@ class Simulation:
         self.end_time_s = float(end_time_s)
         if self.writes and not self.quiet:
             self.progress = ProgressLog(self.end_time_s)
-        with self.aborting_all_ranks():
-            self._due(self.time_s)
-            while self.stopped is None and self.time_s < self.end_time_s * (1 - 1e-12):
-                self.time_s = float(step())
-                self.steps += 1
-                self._due(self.time_s)
+        handlers = self._catch_signals()
+        try:
+            with self.aborting_all_ranks(), self._diagnosing():
+                if self.resume_from is not None:
+                    self._restore(self.resume_from)
+                else:
+                    self._due(self.time_s)
+                while self.stopped is None and self.time_s < self.end_time_s * (1 - 1e-12):
+                    self.time_s = float(step())
+                    self.steps += 1
+                    self._due(self.time_s)
+                    if self.progress is not None:
+                        self.progress.report(self.time_s, **(progress() if progress else {}))
+                    self._on_signal()
                 if self.progress is not None:
-                    self.progress.report(self.time_s, **(progress() if progress else {}))
-            if self.progress is not None:
-                self.progress.report(self.time_s, force=True, **(progress() if progress else {}))
+                    self.progress.report(self.time_s, force=True, **(progress() if progress else {}))
+        finally:
+            for number, handler in handlers.items():
+                signal.signal(number, handler)
         if self.stopped is None:
             self.stopped = "end_time_s reached"
         return self.stopped
+
+    def _catch_signals(self):
+        """SIGINT and SIGTERM set a flag the loop reads after the step (module doc)."""
+        def note(number, _frame):
+            self._signal = signal.Signals(number).name
+        handlers = {}
+        for number in (signal.SIGINT, signal.SIGTERM):
+            try:
+                handlers[number] = signal.signal(number, note)
+            except ValueError:          # not the main thread: leave the defaults
+                pass
+        return handlers
+
+    def _on_signal(self):
+        received = self._signal if self.comm.size == 1 else self.comm.bcast(self._signal, root=0)
+        if received is None:
+            return
+        if self._save is not None:
+            folder = self.checkpoint()
+            how = f"resume with --resume (checkpoint {folder})"
+        else:
+            how = "this case writes no checkpoints: it cannot be resumed"
+        self.stop(f"interrupted by {received} at t = {self.time_s:.6g} s; {how}")
+        if self.writes:
+            print(f"{self.case_name}: {self.stopped}", file=sys.stderr, flush=True)
+
+    @contextlib.contextmanager
+    def _diagnosing(self):
+        """Before an error stops the run: a diagnostic checkpoint, where every rank can take part."""
+        try:
+            yield
+        except Exception as err:
+            if self._save is None or not (self.comm.size == 1 or isinstance(err, GuardError)):
+                raise
+            folder = self.store.folder / f"diagnostic-{self.steps:09d}"
+            try:
+                if self.writes and folder.exists():
+                    shutil.rmtree(folder)
+                self.checkpoint(folder=folder)
+                note = f"diagnostic checkpoint written to {folder}"
+            except Exception as failed:          # the state may be what is broken
+                note = f"no diagnostic checkpoint ({type(failed).__name__}: {failed})"
+            err.add_note(f"{self.case_name}: {note}")
+            if self.writes:
+                print(f"{self.case_name}: {type(err).__name__} at step {self.steps}, t = {self.time_s:.6g} s: {err}; "
+                      f"{note}", file=sys.stderr, flush=True)
+            raise
 
     @contextlib.contextmanager
     def aborting_all_ranks(self):

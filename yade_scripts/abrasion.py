@@ -527,8 +527,9 @@ class AbrasionEngine:
         self._O.save(str(path))
 
 
-def load_scene(path, on_removed=None, omega=None):
-    """O.load a scene written by AbrasionEngine.save_scene; returns its engine (with its invert)."""
+def load_scene(path, on_removed=None, omega=None, sets_time_step=True):
+    """O.load a scene written by AbrasionEngine.save_scene; returns its engine (with its invert).
+    sets_time_step: as AbrasionEngine's (False in a coupled run, whose loop sets O.dt)."""
     if omega is None:
         from yade import O as omega
     from .invert_builder import hold_excess_weight
@@ -548,7 +549,7 @@ def load_scene(path, on_removed=None, omega=None):
     engine = AbrasionEngine(invert, AbrasionParams(**json.loads(str(state["params"]))),
                             int(state["fragment_material_id"]),
                             time_steps_s=None if np.isnan(steps).any() else tuple(steps.tolist()),
-                            on_removed=on_removed, omega=omega)
+                            on_removed=on_removed, omega=omega, sets_time_step=sets_time_step)
     engine.load_state_dict(state)
     omega.dt = dt
     return engine

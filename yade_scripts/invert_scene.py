@@ -86,7 +86,10 @@ class Run:
     seed: int = 1
 
     def __post_init__(self):
-        require_positive(self, "end_time_s", "output_interval_s", "time_step_safety")
+        require_positive(self, "end_time_s", "output_interval_s")
+        require(0 < self.time_step_safety < materials.UNSTABLE_TIME_STEP_SAFETY, "time_step_safety",
+                f"must lie in (0, {materials.UNSTABLE_TIME_STEP_SAFETY:g}): above it the DEM step exceeds the stable "
+                "limit (yade_scripts/materials.py)", self.time_step_safety)
 
 
 def gravity_in_channel_frame(bed_slope):

@@ -75,6 +75,7 @@ DEFAULT_CONCRETE_DAMPING = 0.3
 # normal + shear springs; 0.3 leaves room for the extra stiffness of gravel contacts on a concrete
 # sphere.  tests/dem/test_materials.py checks a block at rest stays at rest at 0.3 and not at 1.0.
 DEFAULT_TIME_STEP_SAFETY = 0.3
+UNSTABLE_TIME_STEP_SAFETY = 0.8      # the lowest factor at which the bonded block went unstable
 
 
 def _check_positive(name, value):

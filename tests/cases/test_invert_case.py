@@ -115,8 +115,7 @@ def test_water_volume_in_minus_out_is_the_change_held(short_run):
 def test_stones_fed_minus_passed_are_in_the_reach(short_run):
     out_dir, _ = short_run
     summary = _summary(out_dir)
-    assert summary["stones_fed"] - summary["stones_passed"] - summary["stones_lost"] == summary["stones_in_reach"]
-    assert summary["stones_lost"] == 0, "a stone left the reach other than through the outflow"
+    assert summary["stones_fed"] - summary["stones_passed"] == summary["stones_in_reach"]
     with h5py.File(out_dir / "run.h5") as run:
         gauges = run["gauges"]
         np.testing.assert_array_equal(gauges["stones_fed"][()] - gauges["stones_passed"][()],

@@ -69,5 +69,5 @@ def test_command_line_exits_2_and_writes_nothing(tmp_path, capsys):
 
 
 def test_command_line_returns_params_and_out(tmp_path):
-    params, out = parse_case_args(Case(), ["--set", "box.cells=4", "--out", str(tmp_path / "o")], "test case")
-    assert params.box.cells == 4 and out == tmp_path / "o"
+    params, out, resume = parse_case_args(Case(), ["--set", "box.cells=4", "--out", str(tmp_path / "o")], "test case")
+    assert params.box.cells == 4 and out == tmp_path / "o" and resume is False

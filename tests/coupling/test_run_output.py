@@ -8,6 +8,11 @@
   code, reads with it too.
 - Bad gauge records and frames are errors naming the culprit; rank 1 writes nothing; a frame whose
   write failed is not listed, and the next frame takes its place.
+- Resuming from a checkpoint (RunOutput.resume): the frames and gauge rows written after the
+  checkpoint are dropped and written again once (h5py, the XDMF as XML and with vtkXdmfReader); a
+  checkpoint that does not fit the file (more frames or records than it holds, another grid, other
+  units) is an error naming what and leaves the file; an interrupted frame and a half-written
+  record beyond the checkpoint go.
 
 The reader is the PyPI vtk wheel that scripts/setup.sh puts in /opt/vtk-xdmf (Debian's VTK has no
 XDMF reader).  It runs in a child process: importing vtk after YADE in one process segfaults on this
@@ -295,3 +300,162 @@ def test_an_empty_set_may_be_given_as_empty_lists(tmp_path):
         assert f["frames/000000/fragments/radius_m"].shape == (0,)
     frame = ET.parse(tmp_path / "run.xdmf").getroot().find("./Domain/Grid/Grid")
     assert [grid.get("Name") for grid in frame.findall("Grid")] == ["fluid", "concrete"]
+
+
+# Resuming after a crash: a run wrote OLD_TIMES_S and six gauge records, then crashed; it resumes from a
+# checkpoint taken after two frames and three records, and writes its frames 2 and 3 again, at other
+# times and with other values (fluid_fields(frame + NEW_OFFSET), gauge_record(record, NEW_OFFSET)), so
+# that every frame and row of the file says which run wrote it.
+OLD_TIMES_S = (0.0, 0.25, 0.5, 0.75)
+NEW_TIMES_S = (0.5, 0.8)
+NEW_OFFSET = 100
+
+
+def gauge_record(record, offset=0):
+    r = record + offset
+    return {"time_s": 0.1 * r, "wear_depth_m": [r, 2.0 * r, 0.5], "contacts": 3 * r}
+
+
+def write_crashed_run(out_dir, n_frames=4, n_records=6):
+    """A run that wrote n_frames frames and n_records gauge records and was never closed."""
+    output = RunOutput(out_dir, GRID, "test_case", {"dt_s": 0.01}, {"git": "abc123"}, GAUGE_UNITS,
+                       gauge_attributes={"map_edges_m": MAP_EDGES_M})
+    for frame in range(n_frames):
+        output.write_frame(OLD_TIMES_S[frame], fluid_fields(frame), particles(frame % 3))
+    for record in range(n_records):
+        output.append_gauges(**gauge_record(record))
+    assert (output.frames, output.gauge_records) == (n_frames, n_records)
+    return output
+
+
+def listed_xdmf_frames(xdmf_path):
+    """(name, time_s) of each frame the XDMF lists."""
+    frames = ET.parse(xdmf_path).getroot().findall("./Domain/Grid/Grid")
+    return [(frame.get("Name"), float(frame.find("Time").get("Value"))) for frame in frames]
+
+
+def test_resumed_run_continues_the_file_without_duplicates_or_gaps(tmp_path):
+    write_crashed_run(tmp_path / "two_frames", n_frames=2, n_records=0)   # what the XDMF held at the checkpoint
+    out_dir = tmp_path / "run"
+    write_crashed_run(out_dir)
+
+    output = RunOutput.resume(out_dir, GRID, GAUGE_UNITS, frames=2, gauge_records=3)
+    assert (output.frames, output.gauge_records) == (2, 3)
+    # the kept frames read back as written, set and field order included
+    assert (out_dir / "run.xdmf").read_text() == (tmp_path / "two_frames" / "run.xdmf").read_text()
+    with output:
+        for n, time_s in enumerate(NEW_TIMES_S):
+            output.write_frame(time_s, fluid_fields(2 + n + NEW_OFFSET), particles(2 - n))
+        for record in range(3, 6):
+            output.append_gauges(**gauge_record(record, NEW_OFFSET))
+    assert (output.frames, output.gauge_records) == (4, 6)
+
+    times_s = list(OLD_TIMES_S[:2] + NEW_TIMES_S)
+    written = [(fluid_fields(0), particles(0)), (fluid_fields(1), particles(1)),
+               (fluid_fields(2 + NEW_OFFSET), particles(2)), (fluid_fields(3 + NEW_OFFSET), particles(1))]
+    with h5py.File(out_dir / "run.h5", "r") as f:
+        assert f.attrs["case"] == "test_case"
+        assert json.loads(f.attrs["parameters"]) == {"dt_s": 0.01}
+        assert json.loads(f.attrs["provenance"]) == {"git": "abc123"}
+        assert sorted(f["frames"]) == ["000000", "000001", "000002", "000003"]
+        for frame, (time_s, (fields, sets)) in enumerate(zip(times_s, written)):
+            group = f[f"frames/{frame:06d}"]
+            assert group.attrs["time_s"] == time_s and group.attrs["complete"]
+            np.testing.assert_array_equal(group["fluid/phi"][...], fields["phi"].transpose(2, 1, 0))
+            for set_name, arrays in sets.items():
+                for name, value in arrays.items():
+                    np.testing.assert_array_equal(group[f"{set_name}/{name}"][...], value)
+
+        gauges = f["gauges"]
+        np.testing.assert_array_equal(gauges.attrs["map_edges_m"], MAP_EDGES_M)
+        assert {name: gauges[name].attrs["units"] for name in gauges} == GAUGE_UNITS
+        expected = [gauge_record(r) for r in range(3)] + [gauge_record(r, NEW_OFFSET) for r in range(3, 6)]
+        for name in GAUGE_UNITS:
+            np.testing.assert_array_equal(gauges[name][...], [record[name] for record in expected], err_msg=name)
+        assert gauges["wear_depth_m"].maxshape == (None, 3)
+
+    assert listed_xdmf_frames(out_dir / "run.xdmf") == [(f"frame{n:06d}", t) for n, t in enumerate(times_s)]
+    read = read_with_vtk_xdmf_reader(out_dir / "run.xdmf")
+    assert read["times"] == times_s
+    nx, ny, _ = GRID.shape
+    for step, (fields, sets) in zip(read["steps"], written):
+        assert set(step) == {"fluid"} | {name for name, arrays in sets.items() if len(arrays["position_m"])}
+        assert step["fluid"]["cell_data"]["phi"][2 + nx * (1 + ny * 1)] == fields["phi"][2, 1, 1]
+        assert step["concrete"]["points"] == CONCRETE_COUNT
+
+
+def test_resume_checks_the_checkpoint_against_the_file_and_leaves_it_if_wrong(tmp_path):
+    write_crashed_run(tmp_path)
+    before_xdmf = (tmp_path / "run.xdmf").read_text()
+    with pytest.raises(ValueError, match="frames: .* holds 4 complete frames, fewer than the 5"):
+        RunOutput.resume(tmp_path, GRID, GAUGE_UNITS, frames=5, gauge_records=3)
+    with pytest.raises(ValueError, match="gauge 'contacts': .* holds 6 records, fewer than the 7"):
+        RunOutput.resume(tmp_path, GRID, GAUGE_UNITS, frames=2, gauge_records=7)
+    with pytest.raises(ValueError, match=r"grid spacing_m differs: .* has \[0.1, 0.2, 0.05\], .* \[0.1, 0.2, 0.1\]"):
+        RunOutput.resume(tmp_path, MacGrid(GRID.origin_m, (0.1, 0.2, 0.1), GRID.shape), GAUGE_UNITS, 2, 3)
+    with pytest.raises(ValueError, match="grid shape differs"):
+        RunOutput.resume(tmp_path, MacGrid(GRID.origin_m, GRID.spacing_m, (4, 3, 3)), GAUGE_UNITS, 2, 3)
+    with pytest.raises(ValueError, match="gauge 'contacts' has units '1' in .*, 'count' in gauge_units"):
+        RunOutput.resume(tmp_path, GRID, {**GAUGE_UNITS, "contacts": "count"}, 2, 3)
+    with pytest.raises(ValueError, match="gauge 'contacts' of .* has no units"):
+        RunOutput.resume(tmp_path, GRID, {"time_s": "s", "wear_depth_m": "m"}, 2, 3)
+    with pytest.raises(ValueError, match="frames must be a non-negative integer"):
+        RunOutput.resume(tmp_path, GRID, GAUGE_UNITS, frames=-1, gauge_records=3)
+    with pytest.raises(FileNotFoundError, match="no run file"):
+        RunOutput.resume(tmp_path / "elsewhere", GRID, GAUGE_UNITS, 0, 0)
+    assert (tmp_path / "run.xdmf").read_text() == before_xdmf
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert len(f["frames"]) == 4 and all(f[f"gauges/{name}"].shape[0] == 6 for name in GAUGE_UNITS)
+
+
+def test_resume_removes_an_interrupted_frame_and_a_half_written_record(tmp_path, monkeypatch):
+    output = write_crashed_run(tmp_path, n_frames=3, n_records=3)
+    original = h5py.Group.create_dataset
+
+    def crash_on_radius(self, name, *args, **kwargs):
+        if name == "radius_m":
+            raise OSError("disk full (simulated)")
+        return original(self, name, *args, **kwargs)
+    monkeypatch.setattr(h5py.Group, "create_dataset", crash_on_radius)
+    with pytest.raises(OSError, match="simulated"):
+        output.write_frame(OLD_TIMES_S[3], fluid_fields(3), particles(0))
+    monkeypatch.undo()
+    with h5py.File(tmp_path / "run.h5", "a") as f:   # a crash after the first gauge of a fourth record
+        f["gauges/time_s"].resize(4, axis=0)
+        f["gauges/time_s"][3] = 0.3
+        assert "complete" not in f["frames/000003"].attrs
+
+    for _ in range(2):   # resuming is repeatable: a crash while resuming is resumed the same way
+        output = RunOutput.resume(tmp_path, GRID, GAUGE_UNITS, frames=2, gauge_records=2)
+        with h5py.File(tmp_path / "run.h5", "r") as f:
+            assert sorted(f["frames"]) == ["000000", "000001"]
+            assert all(f[f"gauges/{name}"].shape[0] == 2 for name in GAUGE_UNITS)
+        assert listed_xdmf_frames(tmp_path / "run.xdmf") == [("frame000000", 0.0), ("frame000001", 0.25)]
+
+    output.write_frame(NEW_TIMES_S[0], fluid_fields(2 + NEW_OFFSET), particles(0))
+    output.append_gauges(**gauge_record(2, NEW_OFFSET))
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert sorted(f["frames"]) == ["000000", "000001", "000002"]
+        assert f["frames/000002"].attrs["complete"] and f["frames/000002"].attrs["time_s"] == NEW_TIMES_S[0]
+        np.testing.assert_array_equal(f["gauges/time_s"][...], [0.0, 0.1, 0.1 * (2 + NEW_OFFSET)])
+    assert read_with_vtk_xdmf_reader(tmp_path / "run.xdmf")["times"] == [0.0, 0.25, NEW_TIMES_S[0]]
+
+
+def test_resume_at_no_gauge_records_starts_the_gauges_afresh(tmp_path):
+    write_crashed_run(tmp_path, n_frames=1, n_records=2)
+    output = RunOutput.resume(tmp_path, GRID, GAUGE_UNITS, frames=1, gauge_records=0)
+    output.append_gauges(time_s=0.5, contacts=7)
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert sorted(f["gauges"]) == ["contacts", "time_s"]
+        np.testing.assert_array_equal(f["gauges/contacts"][...], [7])
+        np.testing.assert_array_equal(f["gauges"].attrs["map_edges_m"], MAP_EDGES_M)
+
+
+def test_only_rank_0_resumes(tmp_path):
+    out_dir = tmp_path / "run"
+    output = RunOutput.resume(out_dir, GRID, GAUGE_UNITS, frames=5, gauge_records=5, rank=1)
+    output.write_frame(0.0, fluid_fields(0), particles(0))
+    output.append_gauges(time_s=0.0)
+    assert (output.frames, output.gauge_records) == (0, 0) and not out_dir.exists()
+    with pytest.raises(ValueError, match="gauge_records must be a non-negative integer"):
+        RunOutput.resume(out_dir, GRID, GAUGE_UNITS, frames=5, gauge_records=2.5, rank=1)
