@@ -6,7 +6,8 @@ runs `cases/invert.py` (the default reach unless arguments say otherwise) into a
 prints, from its summary.json: the wall time and its split (fluid, dem, abrasion, exchange, output,
 setup), the DEM steps and coupling steps, and the ratio of the whole coupled stepping (fluid,
 exchange, YADE, abrasion engine, feeding and output) to YADE's own steps with the abrasion engine
-for the same bodies in the same run.  Beside it, the machine's one-core copy bandwidth (numpy copy
+for the same bodies in the same run; and the size of a checkpoint and the wall time of writing one
+(the run's checkpoint time over the checkpoints it wrote, the reload of the scene included).  Beside it, the machine's one-core copy bandwidth (numpy copy
 of 64 MB arrays, best of 5) and the load average, so that absolute times can be compared.
 """
 import json
@@ -40,6 +41,10 @@ def main(argv):
         subprocess.run(["/usr/bin/python3", str(ROOT / "cases" / "invert.py"), *argv, "--out", str(out)],
                        cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL)
         s = json.loads((out / "summary.json").read_text())
+        latest = out / "checkpoints" / (out / "checkpoints" / "LATEST").read_text().strip()
+        parts = {f.name: f.stat().st_size for f in latest.iterdir()}
+        params = json.loads((out / "params.json").read_text())["parameters"]
+        checkpoints = int(s["simulated_time_s"] / params["run"]["checkpoint_every_s"] + 1e-9)
     split = s["wall_time_split_s"]
     yade_s = split["dem"] + split["abrasion"]
     stepping_s = sum(v for k, v in split.items() if k != "setup")      # feeding and the outflow included
@@ -55,6 +60,9 @@ def main(argv):
     print(f"coupled stepping / YADE's steps for the same bodies: {stepping_s / yade_s:.3f}x "
           f"(fluid {split['fluid'] / yade_s:.3f}, exchange {split['exchange'] / yade_s:.4f}, "
           f"output {split['output'] / yade_s:.4f} of YADE's time)")
+    print(f"checkpoint: {sum(parts.values()) / 1e6:.1f} MB (" + ", ".join(
+        f"{name} {size / 1e6:.2f} MB" for name, size in sorted(parts.items(), key=lambda item: -item[1])[:3])
+        + f"), {split.get('checkpoint', 0.0) / max(checkpoints, 1):.2f} s to write ({checkpoints} written)")
     print(f"abrasion: {s['worn_through_spheres']} spheres worn through, {s['fractured_spheres']} fractured, "
           f"{s['abraded_volume_m3']:.3g} m3; centre depth per passed sediment "
           f"{1e3 * (s['centre_depth_per_passed_sediment_m_per_m3'] or float('nan')):.3g} mm/m3")
