@@ -53,8 +53,8 @@ class FrozenDem:
 
     def __init__(self, clumps):
         centre, quat, velocity, omega, member_body, offset, radius = clumps
-        self.state = SimpleNamespace(centre_m=centre, orientation_wxyz=quat, velocity_ms=velocity,
-                                     angular_velocity_rads=omega)
+        self.state = SimpleNamespace(centre_m=centre, orientation_wxyz=quat, velocity_m_s=velocity,
+                                     angular_velocity_rad_s=omega)
         self.member_body, self.member_offset_m, self.member_radius_m = member_body, offset, radius
         self.body_density_kg_m3 = np.full(len(centre), 2650.0)
         self.dt_max_s = 1e-4

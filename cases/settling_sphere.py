@@ -210,14 +210,14 @@ def run(params, out_dir, quiet=False, comm=None):
         at_rest = dem.read()
     radius = 0.5 * params.sphere.diameter_m
     stop_gap_m = params.run.stop_gap_cells * fluid.grid.spacing_m[2]
-    z_m, w_m_s, dt_s = at_rest.centre_m[0, 2], at_rest.velocity_ms[0, 2], math.nan
+    z_m, w_m_s, dt_s = at_rest.centre_m[0, 2], at_rest.velocity_m_s[0, 2], math.nan
     series = None
 
     def step():
         nonlocal z_m, w_m_s, dt_s
         report = loop.step()
         state = dem.read()
-        z_m, w_m_s, dt_s = state.centre_m[0, 2], state.velocity_ms[0, 2], report.dt_s
+        z_m, w_m_s, dt_s = state.centre_m[0, 2], state.velocity_m_s[0, 2], report.dt_s
         if series is not None:
             with sim.timed("output"):
                 series.append(t=report.time_s, z=z_m, w=w_m_s, force_z_n=report.force_n[0, 2])

@@ -29,8 +29,8 @@ so ten Cate's 1120 / 960 and a rising 800 / 960 sphere run stably
 (tests/coupling/test_loop_dem.py compares the first 20 ms with Maxey-Riley: within 6 %).
 
 The DEM reaches this module as any object with (no YADE import here):
-    read() -> object with centre_m (B,3), orientation_wxyz (B,4), velocity_ms (B,3),
-              angular_velocity_rads (B,3)
+    read() -> object with centre_m (B,3), orientation_wxyz (B,4), velocity_m_s (B,3),
+              angular_velocity_rad_s (B,3)
     apply_loads(force_n (B,3), torque_nm (B,3))       held until the next call
     advance(duration_s, n_steps)                       n_steps equal DEM steps
     member_body (M,), member_offset_m (M,3), member_radius_m (M,)   body geometry
@@ -168,7 +168,7 @@ class CoupledLoop:
         dem.advance(dt_s, n_sub)
         after = dem.read()
         self.fluid_work_j += float(np.sum(force_n * (after.centre_m - bodies.centre_m)) + 0.5 * dt_s * np.sum(
-            torque_nm * (after.angular_velocity_rads + bodies.angular_velocity_rads)))
+            torque_nm * (after.angular_velocity_rad_s + bodies.angular_velocity_rad_s)))
         self.state = after
         split = self.wall_split_s
         split["exchange"] += (mapped - started) + (loaded - stepped)
@@ -186,8 +186,8 @@ class CoupledLoop:
         dem = self.dem
         radius = dem.member_radius_m if member_radius_m is None else member_radius_m
         return exchange.solid_fraction_and_velocity(
-            self.grid, bodies.centre_m, bodies.orientation_wxyz, bodies.velocity_ms,
-            bodies.angular_velocity_rads, dem.member_body, dem.member_offset_m, radius,
+            self.grid, bodies.centre_m, bodies.orientation_wxyz, bodies.velocity_m_s,
+            bodies.angular_velocity_rad_s, dem.member_body, dem.member_offset_m, radius,
             samples_per_radius=self.samples_per_radius, static=self.static)
 
     def _solid_density(self, shares):
@@ -264,7 +264,7 @@ class DemOnFirstRank:
                 setattr(self, key, value)
         self.geometry_version = version
         self.broadcast_bytes = sum(np.asarray(getattr(state, key)).nbytes for key in
-                                   ("centre_m", "orientation_wxyz", "velocity_ms", "angular_velocity_rads"))
+                                   ("centre_m", "orientation_wxyz", "velocity_m_s", "angular_velocity_rad_s"))
         return state
 
     def apply_loads(self, force_n, torque_nm):

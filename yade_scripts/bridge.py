@@ -1,7 +1,7 @@
 """The one small bridge between YADE and numpy: body state out, fluid loads in.
 
 The coupling sees rigid bodies as arrays (coupling never imports YADE):
-    centre_m (B,3), orientation_wxyz (B,4), velocity_ms (B,3), angular_velocity_rads (B,3)
+    centre_m (B,3), orientation_wxyz (B,4), velocity_m_s (B,3), angular_velocity_rad_s (B,3)
 and their member spheres as
     member_body (M,) index into the bodies, member_offset_m (M,3) in the body's principal frame,
     member_radius_m (M,).
@@ -26,8 +26,8 @@ from yade import O
 class BodyArrays:
     centre_m: np.ndarray
     orientation_wxyz: np.ndarray
-    velocity_ms: np.ndarray
-    angular_velocity_rads: np.ndarray
+    velocity_m_s: np.ndarray
+    angular_velocity_rad_s: np.ndarray
 
 
 class BodyBridge:

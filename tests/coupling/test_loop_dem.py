@@ -54,7 +54,7 @@ def test_first_step_order_and_clocks():
     assert O.dt == pytest.approx(report.dt_s / report.dem_substeps, rel=1e-15)
     assert O.time == pytest.approx(loop.time_s, rel=1e-13) and loop.time_s == pytest.approx(fluid.time_s, rel=1e-15)
     np.testing.assert_allclose(report.force_n[0], [0.0, 0.0, RHO_F * volume_h * G], rtol=1e-7, atol=1e-12)
-    w = dem.read().velocity_ms[0, 2]
+    w = dem.read().velocity_m_s[0, 2]
     assert w == pytest.approx((report.force_n[0, 2] - mass * G) * report.dt_s / mass, rel=1e-9)
 
 
@@ -70,7 +70,7 @@ def test_neutrally_buoyant_sphere_stays_put():
     for _ in range(30):
         loop.step()
     state = dem.read()
-    assert np.max(np.abs(state.velocity_ms[0])) < 1e-9
+    assert np.max(np.abs(state.velocity_m_s[0])) < 1e-9
     assert np.max(np.abs(state.centre_m[0] - start)) < 1e-11
     assert np.max(np.abs(fluid.velocity[2])) < 1e-9
 
@@ -109,7 +109,7 @@ def test_heavier_sinks_lighter_rises_at_the_maxey_riley_rate(density_kg_m3):
     fluid, dem, loop = _build(density_kg_m3)
     for _ in range(10):
         report = loop.step()
-    w_m_s = dem.read().velocity_ms[0, 2]
+    w_m_s = dem.read().velocity_m_s[0, 2]
     expected = maxey_riley_speed_m_s(density_kg_m3, RHO_F, 0.058, 0.015, report.time_s)
     assert report.time_s == pytest.approx(0.02, rel=1e-12)
     assert -w_m_s == pytest.approx(expected, rel=0.10)
@@ -124,7 +124,7 @@ def test_fast_body_in_still_liquid_is_held_to_its_own_cfl():
     fluid, dem, loop = _build(1120.0, dt_max_s=0.01)
     O.bodies[dem.bridge.body_ids[0]].state.vel = (1.0, 0.0, 0.0)
     for _ in range(3):
-        speed = np.abs(dem.read().velocity_ms[0]).sum()       # sum_a |u_a|, all h_a equal here
+        speed = np.abs(dem.read().velocity_m_s[0]).sum()       # sum_a |u_a|, all h_a equal here
         report = loop.step()
         assert report.dt_s <= fluid.settings.cfl * min(fluid.grid.spacing_m) / speed * (1 + 1e-12)
     assert speed > 0.3      # the liquid slows it (Re ~ 250 at the start), but it moved on

@@ -44,7 +44,7 @@ def test_loads_are_held_over_substeps(scene):
     for _ in range(10):
         O.step()
     mass = O.bodies[lone_id].state.mass
-    np.testing.assert_allclose(bridge.read().velocity_ms[1], 10 * force[1] * O.dt / mass, rtol=1e-12)
+    np.testing.assert_allclose(bridge.read().velocity_m_s[1], 10 * force[1] * O.dt / mass, rtol=1e-12)
 
 
 def test_remove_keeps_order(scene):

@@ -55,7 +55,7 @@ def main(out_path, n_steps):
     for _ in range(n_steps):
         report = loop.step()
         state = loop.dem.read()
-        rows.append((report.time_s, state.centre_m[0, 0], state.velocity_ms[0, 0], report.force_n[0, 0]))
+        rows.append((report.time_s, state.centre_m[0, 0], state.velocity_m_s[0, 0], report.force_n[0, 0]))
     if comm.rank == 0:
         table = np.array(rows)
         with h5py.File(out_path, "w") as f:
