@@ -75,9 +75,11 @@ def _close(reference, other, tolerance, what):
         assert error <= tolerance, f"{what} differs by {error:.3e} of its largest value"
 
 
-def _assert_same_run(reference, other, tolerance=0.0):
+def _assert_same_run(reference, other, tolerance=0.0, frame_tolerance=None):
     """Every frame's every dataset and every gauge, bit for bit (or to `tolerance` of each one's
-    largest value); and the summary's figures."""
+    largest value; `frame_tolerance`: other tolerances for some frame datasets); and the summary's
+    figures."""
+    frame_tolerance = frame_tolerance or {}
     with h5py.File(reference / "run.h5") as a, h5py.File(other / "run.h5") as b:
         assert sorted(a["frames"]) == sorted(b["frames"]), "the same frames, none duplicated or missing"
 
@@ -88,11 +90,12 @@ def _assert_same_run(reference, other, tolerance=0.0):
                 else:
                     yield prefix + key
         for frame in a["frames"]:
-            assert a["frames"][frame].attrs["time_s"] == b["frames"][frame].attrs["time_s"]
+            _close(a["frames"][frame].attrs["time_s"], b["frames"][frame].attrs["time_s"], tolerance, f"{frame} time_s")
             names = sorted(datasets(a["frames"][frame]))
             assert names == sorted(datasets(b["frames"][frame])), frame
             for name in names:
-                _close(a["frames"][frame][name][()], b["frames"][frame][name][()], tolerance, f"frame {frame} {name}")
+                _close(a["frames"][frame][name][()], b["frames"][frame][name][()],
+                       frame_tolerance.get(name, tolerance), f"frame {frame} {name}")
         assert sorted(a["gauges"]) == sorted(b["gauges"])
         for name in a["gauges"]:
             _close(a["gauges"][name][()], b["gauges"][name][()], tolerance, f"gauge {name}")
@@ -100,6 +103,9 @@ def _assert_same_run(reference, other, tolerance=0.0):
     summary_b = json.loads((other / "summary.json").read_text())
     for key, value in summary_a.items():
         if key in ("provenance", "wall_time_s", "wall_time_split_s", "steps"):
+            continue
+        if tolerance and key == "water_volume_error_m3":       # round-off itself: bounded, not compared
+            assert abs(summary_b[key]) < 1e-12 * summary_b["water_volume_m3"]
             continue
         if tolerance and isinstance(value, float):
             assert summary_b[key] == pytest.approx(value, rel=tolerance, abs=1e-300), key
@@ -224,3 +230,24 @@ def test_a_guard_stops_the_run_with_a_diagnostic_checkpoint(tmp_path, fault, wor
     assert len(diagnostics) == 1 and f"diagnostic checkpoint written to {diagnostics[0]}" in done.stderr
     assert {"fluid.h5", "scene.yade", "case.npz", "driver.json"} <= {f.name for f in diagnostics[0].iterdir()}
     assert _latest(out_dir) != diagnostics[0].name, "a diagnostic checkpoint is never resumed from"
+
+
+def test_a_one_rank_checkpoint_resumes_on_two_ranks(reference, tmp_path):
+    """A state saved on one rank continues under `mpirun -n 2` (the fluid's state file is laid out as on
+    one rank, the DEM is rank 0's): from the checkpoint at 0.06 s to the end, the frames agree with the
+    one-rank run to 1e-6 of each field's largest value, the tolerance of tests/cases/test_invert_case.py
+    for two ranks once stones hit the concrete (measured here: 1e-11 at most), and every record is there
+    once.  The fragments' velocities to 1e-3: a fragment is one 0.02 m concrete sphere in stiff contacts,
+    whose velocity swings within a contact's period, so a position that agrees to 1.4e-12 shows a
+    velocity that agrees to 6.4e-5 (measured)."""
+    out_dir = tmp_path / "two_ranks"
+    shutil.copytree(reference, out_dir)
+    (out_dir / "summary.json").unlink()
+    newest = out_dir / "checkpoints" / _latest(out_dir)
+    shutil.rmtree(newest)                      # the run's last checkpoint is gone: resume from the one before
+    env = dict(ENV, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    done = subprocess.run(["mpirun", "--oversubscribe", "-n", "2", *_case(out_dir, "--resume")], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert json.loads((out_dir / "summary.json").read_text())["provenance"]["ranks"] == 2
+    _assert_same_run(reference, out_dir, tolerance=1e-6, frame_tolerance={"fragments/velocity_m_s": 1e-3})
