@@ -251,9 +251,8 @@ def test_only_rank_0_writes(tmp_path):
     assert not out_dir.exists()
 
 
-def test_interrupted_frame_is_not_listed_and_is_replaced(tmp_path, monkeypatch):
-    output = RunOutput(tmp_path, GRID, "test_case", {}, {}, GAUGE_UNITS)
-    output.write_frame(0.0, fluid_fields(0), particles(0))
+def _disk_full_at_radius(monkeypatch):
+    """Writing a dataset named radius_m fails, as a full disk would, mid-frame."""
     original = h5py.Group.create_dataset
 
     def crash_on_radius(self, name, *args, **kwargs):
@@ -261,6 +260,12 @@ def test_interrupted_frame_is_not_listed_and_is_replaced(tmp_path, monkeypatch):
             raise OSError("disk full (simulated)")
         return original(self, name, *args, **kwargs)
     monkeypatch.setattr(h5py.Group, "create_dataset", crash_on_radius)
+
+
+def test_interrupted_frame_is_not_listed_and_is_replaced(tmp_path, monkeypatch):
+    output = RunOutput(tmp_path, GRID, "test_case", {}, {}, GAUGE_UNITS)
+    output.write_frame(0.0, fluid_fields(0), particles(0))
+    _disk_full_at_radius(monkeypatch)
     with pytest.raises(OSError, match="simulated"):
         output.write_frame(0.25, fluid_fields(1), particles(2))
     monkeypatch.undo()
@@ -410,13 +415,7 @@ def test_resume_checks_the_checkpoint_against_the_file_and_leaves_it_if_wrong(tm
 
 def test_resume_removes_an_interrupted_frame_and_a_half_written_record(tmp_path, monkeypatch):
     output = write_crashed_run(tmp_path, n_frames=3, n_records=3)
-    original = h5py.Group.create_dataset
-
-    def crash_on_radius(self, name, *args, **kwargs):
-        if name == "radius_m":
-            raise OSError("disk full (simulated)")
-        return original(self, name, *args, **kwargs)
-    monkeypatch.setattr(h5py.Group, "create_dataset", crash_on_radius)
+    _disk_full_at_radius(monkeypatch)
     with pytest.raises(OSError, match="simulated"):
         output.write_frame(OLD_TIMES_S[3], fluid_fields(3), particles(0))
     monkeypatch.undo()
