@@ -35,13 +35,15 @@ with n = 0.014 s/m^(1/3) (finished concrete) for this section; the grid: one cel
 sphere (h = 0.02 m, two cells across the smallest stone), so that the default runs on a laptop
 (`fluid.cells_per_concrete_sphere` refines it).
 
-Run (about 7 minutes on one core with the defaults, 0.3 s simulated):
+Run (about 6 minutes on one core with the defaults, 0.3 s simulated, bench/README.md):
     yade -x cases/invert.py [--set key=value ...] [--out DIR]
+    yade -x cases/invert.py ... --out DIR --resume     (continue from DIR's last checkpoint)
     mpirun -n 2 /usr/bin/python3 cases/invert.py ...   (the fluid on 2 ranks, the DEM on rank 0)
     /usr/bin/python3 cases/invert.py --help            (every parameter and its default)
 Output in DIR (docs/output.md): run.h5 + run.xdmf (ParaView: fluid fields, gravel, concrete, over
 time; the gauges over time), params.json, summary.json, fig08_snapshot.png, fig09_abrasion_depth.png,
-fig10_abrasion_speed.png (redrawn from run.h5 by `cases/plot_invert.py DIR`).
+fig10_abrasion_speed.png (redrawn from run.h5 by `cases/plot_invert.py DIR`), checkpoints/ (every
+run.checkpoint_every_s; SIGINT or SIGTERM writes one and stops).
 """
 from yade_scripts.launcher import leave_yade_launcher
 
