@@ -322,3 +322,9 @@ def test_default_run_wears_the_invert_where_the_gravel_goes(tmp_path):
     assert s["centre_share_of_abrasion"] is not None and 0.0 <= s["centre_share_of_abrasion"] <= 1.0
     assert s["worn_volume_m3"] == pytest.approx(s["c_w_m3_per_j"] * s["booked_energy_j"], rel=1e-12)
     assert abs(s["water_volume_error_m3"]) < 1e-12 * s["water_volume_m3"]
+    # checkpoints at the default interval (0.1 s): the last two kept, each complete (tests/cases/
+    # test_invert_resume.py resumes from them on a shorter run)
+    steps = sorted((out_dir / "checkpoints").glob("step-*"))
+    assert len(steps) == 2 and (out_dir / "checkpoints" / "LATEST").read_text().strip() == steps[-1].name
+    assert all({"fluid.h5", "scene.yade", "case.npz", "driver.json", "MANIFEST.json"} <= {f.name for f in step.iterdir()}
+               for step in steps)
