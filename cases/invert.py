@@ -140,10 +140,13 @@ class Gauges:
 @dataclass(frozen=True)
 class Run(invert_scene.Run):
     checkpoint_every_s: float = 0.1      # simulated time between checkpoints (DIR/checkpoints, the last two kept)
+    checkpoint_every_wall_s: float = 0.0  # and wall time between them, if > 0 (for long runs on a cluster)
 
     def __post_init__(self):
         super().__post_init__()
         require_positive(self, "checkpoint_every_s")
+        require(self.checkpoint_every_wall_s >= 0, "checkpoint_every_wall_s", "must be >= 0 (0: off)",
+                self.checkpoint_every_wall_s)
 
 
 @dataclass(frozen=True)
@@ -585,25 +588,19 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
             raise GuardError(f"step {loop.step_index}, t = {loop.time_s:.6g} s: {problem}")
         return report.time_s
 
-    def save(folder):
-        """The case's parts of a checkpoint (every rank calls it): fluid, YADE scene, the rest.  The run
-        then goes on from the scene it saved, as a resumed run does: a scene continued after O.load
-        departs from the one continued in memory at round-off once new contacts form (YADE 2023.02a,
-        docs/yade.md; measured, 1e-5 of a stone's state 800 steps on), and impacts amplify it.  So a
-        run resumed from a scheduled checkpoint is the uninterrupted one bit for bit (one rank, one
-        thread)."""
+    def save(folder, scheduled):
+        """The case's parts of a checkpoint (every rank calls it): fluid, YADE scene, the rest.  After a
+        scheduled one the run goes on from the scene it saved, as a resumed run does: a scene continued
+        after O.load departs from the one continued in memory at round-off once new contacts form
+        (YADE 2023.02a, docs/yade.md; measured, 1e-5 of a stone's state 800 steps on), and impacts
+        amplify it.  So a run resumed from a scheduled checkpoint is the uninterrupted one bit for bit
+        (one rank, one thread); one resumed from another (wall time, a signal) is the same physics from
+        there on, not the same trajectory."""
         nonlocal engine, dem
         save_state(folder / "fluid.h5", fluid)
         if not rank0:
             return
         engine.save_scene(folder / "scene.yade")
-        from yade_scripts.dem_driver import YadeDem
-        engine = load_dem(folder / "scene.yade")
-        engine.on_removed = traffic.concrete_removed
-        hook_s = dem.after_step_wall_s
-        dem = YadeDem(dem.body_ids, engine.stable_time_step_s, after_step=[engine.step])
-        dem.after_step_wall_s = hook_s
-        traffic.engine, traffic.dem, loop.dem.dem = engine, dem, dem
         state = {"dem_body_ids": np.array(dem.body_ids, dtype=np.int64),
                  "loop_counts": np.array([loop.step_index, loop.dem_steps_total], dtype=np.int64),
                  "loop_time_s": np.array(loop.time_s), "loop_fluid_work_j": np.array(loop.fluid_work_j),
@@ -615,6 +612,15 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
                  "output_counts": np.array([output.frames, output.gauge_records], dtype=np.int64),
                  **traffic.state_dict(), **{f"gauge_{key}": np.asarray(value) for key, value in gauges.items()}}
         np.savez(folder / "case.npz", **state)
+        if not scheduled:
+            return
+        from yade_scripts.dem_driver import YadeDem
+        engine = load_dem(folder / "scene.yade")
+        engine.on_removed = traffic.concrete_removed
+        hook_s = dem.after_step_wall_s
+        dem = YadeDem(dem.body_ids, engine.stable_time_step_s, after_step=[engine.step])
+        dem.after_step_wall_s = hook_s
+        traffic.engine, traffic.dem, loop.dem.dem = engine, dem, dem
 
     def feed(_time_s):
         if rank0:
@@ -691,7 +697,7 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
 
     sim.every(p.sediment.feed_interval_s, feed, "feed")
     sim.every(p.run.output_interval_s, record, "output")
-    sim.checkpoints(p.run.checkpoint_every_s, save)
+    sim.checkpoints(p.run.checkpoint_every_s, save, p.run.checkpoint_every_wall_s)
     sim.run(step, p.run.end_time_s, progress=progress)
     if comm.bcast(gauges.get("time_s") != loop.time_s if rank0 else None, root=0):
         record(loop.time_s)                          # the summary's figures are those of the end

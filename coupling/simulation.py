@@ -26,10 +26,13 @@ What the driver owns, so that no case writes it again:
   it is raised as it is;
 - for a case that runs on one process (the DEM-only ones), `run_on_first_rank`: under mpirun
   rank 0 runs it and the other ranks wait for it asleep;
-- checkpoints (`checkpoints(every_s, save)`): every `every_s` of simulated time, after the other
-  actions of that step, the case's `save(folder)` writes its parts (collectively) into a folder
-  of `DIR/checkpoints` (coupling/checkpoint.py: atomic, the last two kept, checksummed) beside the
-  driver's own state (clock, step count, the actions' next times).  A resumed run
+- checkpoints (`checkpoints(every_s, save, every_wall_s)`): every `every_s` of simulated time,
+  after the other actions of that step, the case's `save(folder, scheduled=True)` writes its parts
+  (collectively) into a folder of `DIR/checkpoints` (coupling/checkpoint.py: atomic, the last two
+  kept, checksummed) beside the driver's own state (clock, step count, the actions' next times);
+  and, with `every_wall_s`, also once that much wall time has passed since the last one
+  (`scheduled=False`: a case that continues from what it saved does so only on the schedule, so
+  that its answer does not depend on the wall clock).  A resumed run
   (`Simulation(..., resume=True)`) finds the newest checkpoint whose files are as written
   (`resume_from`; an older one, saying why, when the newest is damaged); the case loads its
   parts from it, and `run` restores the driver's state, so the schedule goes on as if the run had
@@ -138,6 +141,7 @@ class Simulation:
         self.stopped = None
         self.store = CheckpointStore(self.out_dir / "checkpoints", keep=2)
         self._save = None
+        self._every_wall_s = 0.0
         self._signal = None
         self.resume_from = None
         if resume:
@@ -163,12 +167,17 @@ class Simulation:
         return time.perf_counter() - self._started
 
     # --- checkpoints ------------------------------------------------------------------------
-    def checkpoints(self, every_s, save):
-        """Checkpoint every `every_s` of simulated time (module doc); save(folder): the case's parts,
-        called on every rank with the same folder."""
+    def checkpoints(self, every_s, save, every_wall_s=0.0):
+        """Checkpoint every `every_s` of simulated time, and every `every_wall_s` of wall time if > 0
+        (module doc); save(folder, scheduled): the case's parts, called on every rank with the same
+        folder."""
         if not every_s > 0:
             raise ValueError(f"run.checkpoint_every_s must be > 0 (got {every_s!r})")
+        if not every_wall_s >= 0:
+            raise ValueError(f"run.checkpoint_every_wall_s must be >= 0 (got {every_wall_s!r})")
         self._save = save
+        self._every_wall_s = float(every_wall_s)
+        self._last_checkpoint_wall = time.perf_counter()
         self._checkpoint_action = _Action(float(every_s), self.checkpoint, "checkpoint", float(every_s))
 
     def _find_checkpoint(self):
@@ -191,10 +200,12 @@ class Simulation:
             print(f"{self.case_name}: resuming from {found}", flush=True)
         return Path(found)
 
-    def checkpoint(self, _time_s=None, folder=None):
-        """Write a checkpoint now (collective): the case's parts, then the driver's state."""
+    def checkpoint(self, _time_s=None, folder=None, scheduled=True):
+        """Write a checkpoint now (collective): the case's parts, then the driver's state.  folder: a
+        diagnostic checkpoint's (not committed to the store); scheduled: on the simulated-time schedule."""
         if self._save is None:
             return None
+        self._last_checkpoint_wall = time.perf_counter()
         with self.timed("checkpoint"):
             diagnostic = folder is not None
             if self.writes and folder is None:
@@ -203,7 +214,7 @@ class Simulation:
             if self.writes:
                 folder.mkdir(parents=True, exist_ok=True)
             wait_asleep(self.comm)
-            self._save(folder)
+            self._save(folder, scheduled=scheduled and not diagnostic)
             wait_asleep(self.comm)
             if self.writes:
                 state = {"time_s": self.time_s, "steps": self.steps,
@@ -289,11 +300,18 @@ class Simulation:
         return handlers
 
     def _on_signal(self):
-        received = self._signal if self.comm.size == 1 else self.comm.bcast(self._signal, root=0)
+        """After a step: a signal received stops the run with a checkpoint; a wall-time checkpoint
+        that is due is written (rank 0's clock and signals decide for every rank)."""
+        wall_due = self._save is not None and self._every_wall_s > 0 and \
+            time.perf_counter() - self._last_checkpoint_wall >= self._every_wall_s
+        received, wall_due = (self._signal, wall_due) if self.comm.size == 1 else \
+            self.comm.bcast((self._signal, wall_due), root=0)
         if received is None:
+            if wall_due:
+                self.checkpoint(scheduled=False)
             return
         if self._save is not None:
-            folder = self.checkpoint()
+            folder = self.checkpoint(scheduled=False)
             how = f"resume with --resume (checkpoint {folder})"
         else:
             how = "this case writes no checkpoints: it cannot be resumed"
@@ -313,7 +331,7 @@ class Simulation:
             try:
                 if self.writes and folder.exists():
                     shutil.rmtree(folder)
-                self.checkpoint(folder=folder)
+                self.checkpoint(folder=folder, scheduled=False)
                 note = f"diagnostic checkpoint written to {folder}"
             except Exception as failed:          # the state may be what is broken
                 note = f"no diagnostic checkpoint ({type(failed).__name__}: {failed})"

@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,3 +127,37 @@ def test_bad_interval_is_refused(tmp_path):
     sim = Simulation("demo", Params(), tmp_path, quiet=True)
     with pytest.raises(ValueError, match="record: the interval must be > 0"):
         sim.every(0.0, print, "record")
+
+
+def test_checkpoints_on_simulated_and_on_wall_time(tmp_path):
+    """Every 1 s simulated (scheduled: the case may continue from what it saved) and, with every_wall_s,
+    also once that much wall time has passed (not scheduled); a resumed driver goes on with the
+    schedule the checkpoint recorded."""
+    sim = Simulation("demo", Params(), tmp_path, quiet=True)
+    saved = []
+
+    def save(folder, scheduled):
+        (folder / "part.txt").write_text(f"{sim.time_s}\n")
+        saved.append((round(sim.time_s, 6), scheduled))
+    sim.checkpoints(1.0, save, every_wall_s=0.15)
+    step = _clock(0.25)
+
+    def slow_step():
+        time.sleep(0.06)
+        return step()
+    sim.run(slow_step, end_time_s=2.0)
+    assert [t for t, scheduled in saved if scheduled] == [1.0, 2.0]
+    unscheduled = [t for t, scheduled in saved if not scheduled]
+    assert len(unscheduled) >= 2, "about one every 0.15 s of wall time besides the scheduled ones"
+    assert len(list((tmp_path / "checkpoints").glob("step-*"))) == 2, "the last two kept"
+    resumed = Simulation("demo", Params(), tmp_path, quiet=True, resume=True)
+    resumed.checkpoints(1.0, save)
+    assert resumed.resume_from.name == (tmp_path / "checkpoints" / "LATEST").read_text().strip()
+    resumed.run(_clock(0.25), end_time_s=2.0)
+    assert resumed.time_s == pytest.approx(2.0) and resumed.steps == 8, "nothing left to do after 2.0 s"
+
+
+def test_bad_wall_interval_is_refused(tmp_path):
+    sim = Simulation("demo", Params(), tmp_path, quiet=True)
+    with pytest.raises(ValueError, match="run.checkpoint_every_wall_s must be >= 0"):
+        sim.checkpoints(1.0, lambda folder, scheduled: None, every_wall_s=-1.0)
