@@ -308,7 +308,6 @@ def load_dem(scene_path):
 # The coarsest grid the fluid's forces on a stone are computed on: two cells across its sieve size (the
 # default: 0.02 m cells, 0.04 m stones).  Coarser, a stone is one cell and the fluid sees no shape.
 MIN_CELLS_PER_STONE = 2
-IN_PLACE = 0                # yade_scripts.abrasion.IN_PLACE: the fate of a sphere still in the invert
 WATER_BALANCE_TOLERANCE = 1e-9   # of the volume held: the balance closes to ~1e-13 (round-off of the sums)
 FEED_GAP_M = 0.001      # a fed stone's lowest point lies this far above the bed, as if rolled in along it
 
@@ -530,7 +529,11 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
                 feeder.fed_volume_m3 = float(saved["feeder_fed_volume_m3"])
         if sim.resume_from is not None:              # the fluid's state, and the concrete gone from its solid
             load_state(sim.resume_from / "fluid.h5", fluid)
-            gone = comm.bcast(np.flatnonzero(engine.fate != IN_PLACE) if rank0 else None, root=0)
+            gone = None
+            if rank0:
+                from yade_scripts.abrasion import IN_PLACE
+                gone = np.flatnonzero(engine.fate != IN_PLACE)
+            gone = comm.bcast(gone, root=0)
             if gone.size:
                 static.remove(gone)
         loop = CoupledLoop(fluid, DemOnFirstRank(dem, comm), static=static,
@@ -592,8 +595,7 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
         """The case's parts of a checkpoint (every rank calls it): fluid, YADE scene, the rest.  After a
         scheduled one the run goes on from the scene it saved, as a resumed run does: a scene continued
         after O.load departs from the one continued in memory at round-off once new contacts form
-        (YADE 2023.02a, docs/yade.md; measured, 1e-5 of a stone's state 800 steps on), and impacts
-        amplify it.  So a run resumed from a scheduled checkpoint is the uninterrupted one bit for bit
+        (docs/yade.md), and impacts amplify it.  So a run resumed from a scheduled checkpoint is the uninterrupted one bit for bit
         (one rank, one thread); one resumed from another (wall time, a signal) is the same physics from
         there on, not the same trajectory."""
         nonlocal engine, dem

@@ -119,7 +119,6 @@ class CoupledLoop:
         self.dem_steps_total = 0
         self.fluid_work_j = 0.0          # work of the fluid's loads on the bodies, summed over the steps
         self.wall_split_s = {"exchange": 0.0, "fluid": 0.0, "dem": 0.0}   # wall time of the parts
-        self.state = None                # the bodies' state after the last step (for gauges)
 
     def _check_geometry(self, bodies):
         """Take the bodies' geometry anew after bodies entered or left (or at the start)."""
@@ -169,7 +168,6 @@ class CoupledLoop:
         after = dem.read()
         self.fluid_work_j += float(np.sum(force_n * (after.centre_m - bodies.centre_m)) + 0.5 * dt_s * np.sum(
             torque_nm * (after.angular_velocity_rad_s + bodies.angular_velocity_rad_s)))
-        self.state = after
         split = self.wall_split_s
         split["exchange"] += (mapped - started) + (loaded - stepped)
         split["fluid"] += stepped - mapped
