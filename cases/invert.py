@@ -400,9 +400,12 @@ class Traffic:
         if new:
             self.fragments.update(new)
             self.dem.add_bodies(new)
-        gone_stones, gone_fragments, problem = [], [], None
+        gone_stones, gone_fragments, problem = [], [], engine.integrity_problem
         for body_id in self.dem.body_ids:
             x, _, z = O.bodies[body_id].state.pos
+            if not (math.isfinite(x) and math.isfinite(z)):
+                kind = "stone" if body_id in self.stones else "fragment"
+                return f"{kind} {body_id}'s position is not finite ({x}, {z}): the DEM state is lost"
             if body_id in self.stones:
                 record = self.stones[body_id]
                 if x > record[1]:

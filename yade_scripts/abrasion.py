@@ -45,9 +45,11 @@ Strength and fracture (eqs. 2-4).  The limits of a sphere's bonds are rewritten 
 gamma_f has moved by more than `strength_update_tol` since they were last set, so a limit is
 never more than tol sigma_t0 A too high.  YADE's law breaks a bond whose force passes its
 limit.  The bonds of the spheres touched and of their neighbours are checked every
-`bond_check_period_steps`, all bonds every `full_bond_check_period_steps`; a sphere that has lost all its bonds is a
-free fragment (invert_builder.release_fragment: true mass, the stone contact law, carried off)
-and its volume not yet worn, V - C_w E, counts as abraded by fracture.
+`bond_check_period_steps`, all bonds every `full_bond_check_period_steps`.  A sphere that has
+lost all its bonds is a free fragment (invert_builder.release_fragment: true mass, the stone
+contact law, carried off) and its volume not yet worn, V - C_w E, counts as abraded by fracture.
+A break that the full check finds more than one sphere away from every sphere a moving body has
+loaded sets `integrity_problem`: the lattice coming apart by itself, on which the cases stop.
 
 Contact dashpots.  The engine sizes the dashpot of every contact between a moving body and the
 invert on the moving body's mass when it first sees the contact real (materials'
@@ -166,6 +168,7 @@ class AbrasionEngine:
         self._touched = np.zeros(0, dtype=np.int64)
         self._near_touched = np.zeros(0, dtype=np.int64)   # spheres touched since the last near-bond check
         self._steps = 0
+        self.integrity_problem = None       # what the first bond break no moving body explains was (a message)
         self._sync_time_step()
 
     # ---------- the step ----------
@@ -193,7 +196,9 @@ class AbrasionEngine:
         worn, recipients = self._wear_through(changed, rows, de, movers)
         self._steps += 1
         if self._steps % self.params.full_bond_check_period_steps == 0:
-            self.invert.check_bonds(self.invert.bonds_of(np.flatnonzero(self.invert.present)))
+            broken = self.invert.check_bonds(self.invert.bonds_of(np.flatnonzero(self.invert.present)))
+            if broken.size and self.integrity_problem is None:
+                self.integrity_problem = self._unexplained_breaks(broken)
         else:
             self._near_touched = np.union1d(self._near_touched, touched)
             if self._steps % self.params.bond_check_period_steps == 0:
@@ -359,6 +364,30 @@ class AbrasionEngine:
         return int(left[np.argmin(np.sum((inv.centres_m[left] - inv.centres_m[k]) ** 2, axis=1))])
 
     # ---------- fracture ----------
+    def _unexplained_breaks(self, broken):
+        """The integrity guard: a bond breaks under load only where moving bodies load the concrete,
+        so at least one of its spheres is, or is a face neighbour of, a sphere they have booked energy
+        on (the near checks look at exactly those bonds).  A break farther away is the lattice coming
+        apart by itself (a DEM step above the stable one, a blown-up sphere): returns a message
+        naming the first such bond, its place and the step, or None."""
+        inv = self.invert
+        loaded = np.flatnonzero(self.booked_energy_j != 0)
+        explained = np.zeros(len(inv.ids), dtype=bool)
+        explained[loaded] = True
+        if loaded.size:
+            explained[inv.neighbours_of(loaded)] = True
+        pairs = inv.bond_pairs[broken]
+        far = ~(explained[pairs[:, 0]] | explained[pairs[:, 1]])
+        if not far.any():
+            return None
+        i, j = pairs[far][0].tolist()
+        where = 0.5 * (inv.centres_m[i] + inv.centres_m[j])
+        return (f"{int(far.sum())} concrete bond(s) broke under load with no moving body within one sphere of "
+                f"either end, the first between spheres {i} and {j} at (x, y, z) = ({where[0]:.3f}, {where[1]:.3f}, "
+                f"{where[2]:.3f}) m, found at DEM step {self._O.iter} (t_dem = {self._O.time:.6g} s): the bond "
+                f"network is losing integrity faster than the abrasion explains (a DEM step above the stable "
+                f"one, or a sphere given a spurious load)")
+
     def _release_fragments(self):
         """Dynamic spheres with no intact bond left become free fragments."""
         inv = self.invert

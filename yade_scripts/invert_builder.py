@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from yade import O, utils
-from yade.wrapper import InteractionLoop, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys
 
 from yade_scripts.bonds import bond_shear_adhesion_n, bond_tensile_limit_n
 from yade_scripts.materials import FIXED_BIT, INTERACT_BIT, STONE_BIT, make_free_body
@@ -250,10 +249,15 @@ class ConcreteInvert:
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         if len(pairs) == 0:
             return np.zeros(0, dtype=np.int64)
-        ip2 = _concrete_ip2()
-        ip2.setCohesionNow = True
         made = [utils.createInteraction(int(self.ids[a]), int(self.ids[b])) for a, b in pairs.tolist()]
-        ip2.setCohesionNow = False
+        for interaction in made:
+            # What Ip2_CohFrictMat_CohFrictMat_CohFrictPhys does for a new contact under setCohesionNow,
+            # done here: that flag bonds only in the first iteration it is ever used in (the functor
+            # keeps the iteration in a member Python cannot reset), so bonds made as the invert wears
+            # would be plain frictional contacts (docs/yade.md).  The limits are written next
+            # (write_limits); the new ScGeom6D starts from the current orientations.
+            interaction.phys.cohesionBroken = False
+            interaction.phys.fragile = True
         first = len(self.bond_pairs)
         self.bond_pairs = np.concatenate([self.bond_pairs, pairs])
         self.bond_intact = np.concatenate([self.bond_intact, np.ones(len(pairs), dtype=bool)])
@@ -296,9 +300,11 @@ class ConcreteInvert:
         pairs = self.bond_pairs[bond_indices]
         f_b = bond_tensile_limit_n(strength_pa[pairs[:, 0]], strength_pa[pairs[:, 1]], self.radius_m)
         f_s = bond_shear_adhesion_n(f_b, self.friction_angle_rad)
-        interactions = self.bond_interactions
+        # the bond's own phys: a bond YADE broke since the last check_bonds has none on its
+        # interaction (reset) or a plain contact's, which must not be given a bond's limits
+        bond_phys = self._bond_phys
         for b, normal, shear in zip(bond_indices.tolist(), f_b.tolist(), f_s.tolist()):
-            phys = interactions[b].phys
+            phys = bond_phys[b]
             phys.normalAdhesion = normal
             phys.shearAdhesion = shear
 
@@ -402,16 +408,6 @@ def retire(body_id):
         O.forces.setPermF(sphere_id, (0.0, 0.0, 0.0))
         for inter in list(O.interactions.withBodyAll(sphere_id)):
             O.interactions.erase(inter.id1, inter.id2)
-
-
-def _concrete_ip2():
-    for engine in O.engines:
-        if isinstance(engine, InteractionLoop):
-            for functor in engine.physDispatcher.functors:
-                if isinstance(functor, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys):
-                    return functor
-    raise RuntimeError("O.engines has no InteractionLoop with Ip2_CohFrictMat_CohFrictMat_CohFrictPhys: "
-                       "call materials.assemble_engines first")
 
 
 def build_invert(section, radius_m, material_id, sigma_t0_pa, friction_angle_rad, origin_m=(0.0, 0.0, 0.0),

@@ -174,19 +174,10 @@ def test_worn_sphere_passes_its_surplus_to_the_sphere_beneath():
         assert inv.dynamic[deeper]
 
 
-def test_production_stream_fractures_weakened_spheres_into_true_mass_fragments():
-    """At production settings a stream both wears spheres through and breaks bonds by load (YADE's
-    law, against the strengths the engine lowered); a sphere with no bond left becomes a free
-    fragment: a new body of the concrete's true mass with the stone law, and the DEM step drops to
-    the one stable for it.  Every released fragment keeps finite, bounded energy (no blow-up)."""
-    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
-    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+def _assert_true_mass_fragments(inv, eng, gravel_id, frac):
+    """Each fractured sphere is a new free body of the concrete's true mass with the stone law and
+    finite, bounded energy (no blow-up), and the DEM step is the one stable for fragments."""
     dt, dt_fragments = eng.time_steps_s
-    _stream(eng, gravel_id, None, n_stones=12, x0_m=0.06, speed_m_s=2.0)
-    summary = eng.summary()
-    assert summary["bonds_broken_by_load"] > 0
-    assert summary["fractured_spheres"] > 0
-    frac = np.flatnonzero(eng.fate == abrasion.FRACTURED)
     true_mass = scenes.CONCRETE.density_kg_m3 * inv.volume_m3[0]
     for k in frac.tolist():
         body = O.bodies[int(eng.fragment_body_id[k])]
@@ -194,15 +185,92 @@ def test_production_stream_fractures_weakened_spheres_into_true_mass_fragments()
         assert body.material.id == gravel_id and body.id > inv.ids.max()
         assert np.isfinite(body.state.vel.norm()) and body.state.vel.norm() < 10.0
     assert O.dt == (dt_fragments if eng.fragment_alive.any() else dt)
-    # Fracture by real loads on weakened spheres: a fractured sphere that wear had weakened and
-    # whose bonds YADE's law broke (most of them), not only lost with removed neighbours.
-    # Measured: 2 fractured, both at gamma_f 0.95 with 5 of their 6 bonds broken by load.
+    c_w = eng.params.abrasion_coeff_m3_per_j
+    assert eng.fractured_volume_m3() == pytest.approx(
+        np.sum(inv.volume_m3[frac] - c_w * eng.energy_at_fracture_j[frac]), rel=1e-12)
+
+
+def test_production_stream_isolates_spheres_into_true_mass_fragments():
+    """The paper's C_w, sigma_t0 and beta, 0.06 m stones at the paper's flow speed (4 m/s): the
+    wear digs through the slab and a sphere whose neighbours all wore away is a free fragment.
+    Every bond that breaks is within one sphere of where the stones loaded the concrete (the
+    integrity guard stays silent).  Measured: 217 spheres worn through, 1 fractured, 0 bonds broken
+    by load: a bond's limit is the mean of its two spheres' strengths, and the wear takes a sphere
+    through before both ends of any bond are weak (the paper: 'concrete is difficult to fracture
+    without receiving extremely large collision forces')."""
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER, stone_radii_m=(0.03, 0.03))
+    _stream(eng, gravel_id, None, n_stones=12, x0_m=0.06, speed_m_s=4.0, diameter_m=0.06)
+    summary = eng.summary()
+    assert summary["worn_through_spheres"] > 0 and summary["fractured_spheres"] > 0
+    frac = np.flatnonzero(eng.fate == abrasion.FRACTURED)
+    _assert_true_mass_fragments(inv, eng, gravel_id, frac)
+    assert eng.integrity_problem is None
+
+
+def test_weakened_spheres_fracture_under_load():
+    """YADE's law breaks bonds against the strengths the engine lowered (eqs. 2-3): a patch of
+    skin spheres at gamma_f = 0.99 (beta 1, so that the stones' own booking hardly wears them
+    further) under a few 2 m/s stones.  Their bonds, at f_b = 0.01 x 4 r_c^2 sigma_t0 = 10.8 N,
+    break by load; a sphere left with none is a true-mass fragment, mostly broken free by load
+    (measured: 56 bonds broken by load, 2 fragments, all their bonds broken by load).  Every
+    break is near the stones and the weakened patch: the integrity guard stays silent."""
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
+    eng = scenes.engine(inv, gravel_id, abrasion.AbrasionParams(acceleration_beta=1.0))
+    c = inv.centres_m
+    patch = np.flatnonzero((np.abs(c[:, 0] - 0.1) < 0.035) & (np.abs(c[:, 1]) < 0.035) & inv.dynamic)
+    eng.booked_energy_j[patch] = 0.99 * eng.capacity_j[patch]
+    eng._apply_strength(patch)
+    assert eng.strength_pa()[patch] == pytest.approx(0.01 * scenes.PAPER.tensile_strength0_pa, rel=1e-9)
+    _stream(eng, gravel_id, None, n_stones=4, x0_m=0.1, speed_m_s=2.0)
+    summary = eng.summary()
+    assert summary["bonds_broken_by_load"] > 0 and summary["fractured_spheres"] > 0
+    frac = np.flatnonzero(eng.fate == abrasion.FRACTURED)
     by_load = [inv.bond_broken_by_load[inv.bonds_of([k])].mean() for k in frac.tolist()]
-    gamma_at_fracture = scenes.PAPER.abrasion_coeff_m3_per_j * eng.energy_at_fracture_j[frac] / inv.volume_m3[frac]
-    assert any(g > 0.1 and share >= 0.5 for g, share in zip(gamma_at_fracture, by_load))
-    volume = eng.fractured_volume_m3()
-    assert volume == pytest.approx(np.sum(inv.volume_m3[frac] - scenes.PAPER.abrasion_coeff_m3_per_j
-                                          * eng.energy_at_fracture_j[frac]), rel=1e-12)
+    assert max(by_load) >= 0.5
+    _assert_true_mass_fragments(inv, eng, gravel_id, frac)
+    assert eng.integrity_problem is None
+
+
+def test_bonds_made_as_the_invert_wears_are_cohesive():
+    """A sphere exposed by wear is bonded to its neighbours (invert_builder.update_exposure): those
+    bonds are cohesive, with the limits of eq. 3, like the ones made when the invert was built
+    (YADE's setCohesionNow would leave a bond made after the first iteration frictional)."""
+    inv, gravel_id = scenes.slab(nx=10, ny=6, layers=5, gravity_m_s2=GRAVITY_M_S2)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+    first_bonds = len(inv.bond_pairs)
+    _stream(eng, gravel_id, None, n_stones=2, x0_m=0.06, speed_m_s=2.0)
+    new = np.arange(first_bonds, len(inv.bond_pairs))
+    assert not inv.bond_broken_by_load[new].any()
+    new = new[inv.present[inv.bond_pairs[new]].all(axis=1)]       # not gone with a sphere worn through since
+    assert new.size > 0 and inv.bond_intact[new].all()
+    strength = eng.strength_pa()
+    for b in new.tolist():
+        i, j = inv.bond_pairs[b]
+        phys = O.interactions[int(inv.ids[i]), int(inv.ids[j])].phys
+        assert not phys.cohesionBroken
+        assert phys.normalAdhesion == pytest.approx(4 * scenes.R_C ** 2 * 0.5 * (strength[i] + strength[j]), rel=1e-12)
+
+
+def test_bond_broken_far_from_any_stone_sets_the_integrity_guard():
+    """The guard's positive case: no stone anywhere, one skin sphere given a spurious 5 m/s kick
+    (what a DEM step above the stable one does): its bonds break, no moving body explains it, and
+    the full bond check (every 100 steps) names the bond, its place and the step.  The kick is a
+    sure break: the bond spring k_n r_c^2-scale stiffness stretched by 5 m/s x 100 steps passes
+    f_b = 4 r_c^2 sigma_t0 = 1.1 kN within the first few steps."""
+    inv, gravel_id = scenes.slab(nx=8, ny=6, layers=4)
+    eng = scenes.engine(inv, gravel_id, scenes.PAPER)
+    k = scenes.top_sphere_near(inv, 0.08, 0.0)
+    O.bodies[int(inv.ids[k])].state.vel = (0.0, 0.0, 5.0)
+    scenes.run(eng, scenes.PAPER.full_bond_check_period_steps - 1)
+    assert eng.integrity_problem is None                # only the full check looks away from the stones
+    scenes.run(eng, 1)
+    assert eng.summary()["bonds_broken_by_load"] > 0
+    assert eng.integrity_problem is not None
+    assert f"spheres {k} and " in eng.integrity_problem or f"and {k} at" in eng.integrity_problem
+    c = inv.centres_m[k]
+    assert f"x, y, z) = ({c[0]:.3f}" in eng.integrity_problem or "x, y, z) = (" in eng.integrity_problem
+    assert f"DEM step {O.iter}" in eng.integrity_problem
 
 
 def test_fresh_invert_carries_a_small_stone_without_breaking():

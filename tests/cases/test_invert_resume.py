@@ -194,6 +194,7 @@ def test_resume_is_refused_when_the_parameters_differ(reference, tmp_path):
 GUARDED = textwrap.dedent("""
     import sys
     from pathlib import Path
+    import numpy as np
     sys.path.insert(0, "cases")
     import invert
     from coupling.case import apply_overrides
@@ -209,6 +210,27 @@ GUARDED = textwrap.dedent("""
                 O.bodies[min(self.stones)].state.pos = (0.1, 0.0, -2.0)
             return update(self)
         invert.Traffic.update = falling
+    elif fault == "stone_state_lost":
+        update = invert.Traffic.update
+
+        def lost(self):
+            from yade import O
+            if self.stones:                       # a stone's state blows up
+                O.bodies[min(self.stones)].state.pos = (float("nan"), 0.0, 0.0)
+            return update(self)
+        invert.Traffic.update = lost
+    elif fault == "lattice_breaks":
+        update = invert.Traffic.update
+
+        def kicked(self):
+            from yade import O
+            inv = self.engine.invert
+            if not getattr(self, "kicked", False):  # the skin sphere farthest downstream jumps, far from any stone
+                far = max(np.flatnonzero(inv.dynamic & inv.present), key=lambda k: inv.centres_m[k, 0])
+                O.bodies[int(inv.ids[far])].state.vel = (0.0, 0.0, 5.0)
+                self.kicked = True
+            return update(self)
+        invert.Traffic.update = kicked
     elif fault == "water_drifts":
         invert.WATER_BALANCE_TOLERANCE = -1.0     # any imbalance at all, even round-off, trips it
     invert.run(p, Path(sys.argv[1]), quiet=True)
@@ -218,6 +240,9 @@ GUARDED = textwrap.dedent("""
 @pytest.mark.parametrize("fault, words", [
     ("stone_falls_out", "left the domain other than through the outflow: its centre is at x = 0.100 m, z = -2.000 m"),
     ("water_drifts", "the water volume drifted by"),
+    ("stone_state_lost", "position is not finite (nan, 0.0): the DEM state is lost"),
+    ("lattice_breaks", "broke under load with no moving body within one sphere of either end, the first between "
+                       "spheres"),
 ])
 def test_a_guard_stops_the_run_with_a_diagnostic_checkpoint(tmp_path, fault, words):
     out_dir = tmp_path / fault
