@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from coupling.case import parse_case_args, require  # noqa: E402
+from coupling.case import parse_case_args, require, require_positive  # noqa: E402
 from coupling.simulation import Simulation  # noqa: E402
 from fluid.advection import LIMITERS  # noqa: E402
 from fluid.boundary import NoSlipWall, Periodic  # noqa: E402
@@ -41,7 +41,7 @@ class Flow:
     reynolds: float = 100.0              # Re = rho U L / mu (rho = 1 kg/m3, U = 1 m/s, L = 1 m)
 
     def __post_init__(self):
-        require(self.reynolds > 0, "reynolds", "must be > 0", self.reynolds)
+        require_positive(self, "reynolds")
 
 
 @dataclass(frozen=True)
@@ -66,8 +66,7 @@ class Run:
     steady_tol_per_s: float = 1e-4       # steady: max |du/dt| below this (U^2 / L units)
 
     def __post_init__(self):
-        require(self.end_time_s > 0, "end_time_s", "must be > 0", self.end_time_s)
-        require(self.steady_tol_per_s > 0, "steady_tol_per_s", "must be > 0", self.steady_tol_per_s)
+        require_positive(self, "end_time_s", "steady_tol_per_s")
 
 
 @dataclass(frozen=True)

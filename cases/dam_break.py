@@ -28,7 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from coupling.case import parse_case_args, require  # noqa: E402
+from coupling.case import parse_case_args, require, require_positive  # noqa: E402
 from coupling.simulation import Simulation  # noqa: E402
 from coupling.timeseries import TimeSeriesFile  # noqa: E402
 from fluid.boundary import FreeSlipWall, NoSlipWall, Periodic  # noqa: E402
@@ -55,8 +55,7 @@ class Column:
     height_over_width: float = 2.0       # their n^2 = 2 column
 
     def __post_init__(self):
-        require(self.width_m > 0, "width_m", "must be > 0", self.width_m)
-        require(self.height_over_width > 0, "height_over_width", "must be > 0", self.height_over_width)
+        require_positive(self, "width_m", "height_over_width")
 
 
 @dataclass(frozen=True)
@@ -68,7 +67,7 @@ class Tank:
     def __post_init__(self):
         require(self.length_over_width > 1, "length_over_width", "must be > 1 (the column must fit)",
                 self.length_over_width)
-        require(self.height_over_width > 0, "height_over_width", "must be > 0", self.height_over_width)
+        require_positive(self, "height_over_width")
         require(self.cells_y >= 1, "cells_y", "must be >= 1", self.cells_y)
 
 
@@ -87,8 +86,7 @@ class Run:
     start_state: str = ""                # a state.h5 of an earlier run to continue from ("" = at rest)
 
     def __post_init__(self):
-        require(self.end_time_s > 0, "end_time_s", "must be > 0", self.end_time_s)
-        require(self.output_interval_s > 0, "output_interval_s", "must be > 0", self.output_interval_s)
+        require_positive(self, "end_time_s", "output_interval_s")
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,7 @@ class Geometry:
     forcing_retraction_cells: float = FORCING_RETRACTION_CELLS   # hydrodynamic radius r - this x h
 
     def __post_init__(self):
-        require(self.diameter_m > 0, "diameter_m", "must be > 0", self.diameter_m)
+        require_positive(self, "diameter_m")
         require(self.width_diameters > 1, "width_diameters", "must be > 1", self.width_diameters)
         require(0.5 < self.upstream_diameters < self.length_diameters - 0.5, "upstream_diameters",
                 "must keep the sphere inside the box", self.upstream_diameters)

@@ -102,7 +102,7 @@ class Release:
     height_m: float = 0.1275             # sphere centre above the floor
 
     def __post_init__(self):
-        require(self.height_m > 0, "height_m", "must be > 0", self.height_m)
+        require_positive(self, "height_m")
 
 
 @dataclass(frozen=True)

@@ -92,7 +92,7 @@ class Run:
     def __post_init__(self):
         for key in ("settle_steps", "phase_steps"):
             require(getattr(self, key) >= 1, key, "must be >= 1", getattr(self, key))
-        require(self.moving_speed_m_s > 0, "moving_speed_m_s", "must be > 0", self.moving_speed_m_s)
+        require_positive(self, "moving_speed_m_s")
 
 
 @dataclass(frozen=True)

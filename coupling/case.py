@@ -23,6 +23,7 @@ written.  The resolved parameters are then written into every output (`write_par
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import typing
 from pathlib import Path
@@ -47,8 +48,8 @@ def require_each(params, keys, condition, what):
 
 
 def require_positive(params, *keys):
-    """Each named field of `params` must be > 0 (the common check of a __post_init__)."""
-    require_each(params, keys, lambda value: value > 0, "must be > 0")
+    """Each named field of `params` must be finite and > 0 (the common check of a __post_init__)."""
+    require_each(params, keys, lambda value: math.isfinite(value) and value > 0, "must be finite and > 0")
 
 
 def _parse_scalar(text, kind, key):
@@ -62,10 +63,13 @@ def _parse_scalar(text, kind, key):
         raise CaseArgumentError(f"--set {key}={text}: expected true or false")
     if kind in (int, float, str):
         try:
-            return kind(text)
+            value = kind(text)
         except ValueError:
             expected = {int: "an integer", float: "a number", str: "text"}[kind]
             raise CaseArgumentError(f"--set {key}={text}: expected {expected}") from None
+        if kind is float and not math.isfinite(value):
+            raise CaseArgumentError(f"--set {key}={text}: expected a finite number")
+        return value
     raise CaseArgumentError(f"{key}: parameters of type {kind!r} cannot be set from the command line")
 
 
@@ -124,6 +128,8 @@ def apply_overrides(params, assignments):
         key = key.strip()
         if not sep or not key:
             raise CaseArgumentError(f"--set {assignment}: expected key=value")
+        if not all(key.split(".")):
+            raise CaseArgumentError(f"--set {assignment}: unknown parameter '{key}'")
         params = _override(params, key, text, key)
     return params
 

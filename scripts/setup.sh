@@ -13,7 +13,7 @@ repo_root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 packages=(
     yade
     python3-numpy python3-scipy python3-h5py python3-mpi4py python3-numba
-    python3-matplotlib python3-pytest
+    python3-matplotlib python3-pytest python3-hypothesis
     openmpi-bin
     iproute2      # `ss`, used by the test that no run listens on the network
     python3-vtk9  # VTK readers (those ParaView uses): the tests read our output back with them

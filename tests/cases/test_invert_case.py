@@ -277,14 +277,14 @@ def test_two_ranks_give_the_one_rank_answer(tmp_path):
 
 @pytest.mark.parametrize("override, words", [
     ("sediment.feed_rate_m3_s=abc", "sediment.feed_rate_m3_s=abc: expected a number"),
-    ("sediment.feed_rate_m3_s=-1", "feed_rate_m3_s must be > 0"),
+    ("sediment.feed_rate_m3_s=-1", "feed_rate_m3_s must be finite and > 0"),
     ("gravel.colour=red", "unknown parameter 'gravel.colour'"),
     # a grid that does not resolve the smallest stone (two cells across it at the least)
     ("gravel.sizes_m=0.03,0.05,0.075,0.1,0.15",
      "gravel.sizes_m and fluid.cells_per_concrete_sphere must give at least 2 fluid cells across the smallest stone"),
     # a DEM step above the stable limit
     ("run.time_step_safety=0.9", "run.time_step_safety must lie in (0, 0.8)"),
-    ("run.checkpoint_every_s=0", "run.checkpoint_every_s must be > 0"),
+    ("run.checkpoint_every_s=0", "run.checkpoint_every_s must be finite and > 0"),
 ])
 def test_bad_parameter_stops_before_writing(tmp_path, override, words):
     out_dir = tmp_path / "never"

@@ -49,7 +49,7 @@ SMALL_PATCH = ("strip.length_m=0.3", "strip.width_m=0.2", "run.end_time_s=0.25",
 def test_short_wear_strip_writes_what_it_promises(tmp_path):
     """A small patch and a short run (the stones land and slide; wear has begun)."""
     out_dir = tmp_path / "run"
-    summary = _run(out_dir, *SMALL_PATCH, "strip.layers=4")
+    summary = _run(out_dir, *SMALL_PATCH, "strip.layers=5")   # measured: 4 of the 5 layers worn at 0.25 s
     _check_outputs(out_dir, summary)
     assert summary["booked_energy_j"] > 0
     assert summary["stopped"] == "end_time_s reached"

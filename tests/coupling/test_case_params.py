@@ -49,8 +49,8 @@ def test_nested_override_parses_by_type():
     ("box.size_m=1,-2,3", "box.size_m must be positive"),
     ("viscous=maybe", "expected true or false"),
     ("box=3", "is a section"),
-    ("flow.discharge_m3_s=0", "flow.discharge_m3_s must be > 0"),
-    ("flow.depth_m=-1", "flow.depth_m must be > 0"),
+    ("flow.discharge_m3_s=0", "flow.discharge_m3_s must be finite and > 0"),
+    ("flow.depth_m=-1", "flow.depth_m must be finite and > 0"),
     ("flow.steps=0", "flow.steps must be >= 1"),
     ("cells", "expected key=value"),
 ])
