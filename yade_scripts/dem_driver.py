@@ -6,9 +6,10 @@ more than the DEM steps themselves for small scenes.  The step size is set to ex
 duration_s / n_steps, so the DEM clock ends where the fluid's does.
 
 Bodies enter (stones fed, fragments released) and leave (the outflow) between coupling steps with
-`add_bodies` / `remove_bodies`; `geometry_version` counts these changes, so that the loop and
+`add_bodies` / `remove_bodies`; `geometry_version` is new after each change (unique in the process), so that the loop and
 the ranks re-read the member geometry only when it changed.
 """
+import itertools
 import math
 import time
 
@@ -19,6 +20,11 @@ from yade import O
 from yade.wrapper import NewtonIntegrator
 
 from .bridge import BodyBridge
+
+# Geometry versions are unique in the process, not per driver: a driver made anew (a scene
+# reloaded at a checkpoint) must never repeat a version the loop has already seen, or the loop
+# would keep the member geometry of the old driver's bodies.
+_GEOMETRY_VERSIONS = itertools.count(1)
 
 
 class YadeDem:
@@ -36,7 +42,7 @@ class YadeDem:
         self.dt_max_s  # noqa: B018  (checks the limit now)
         self.bridge = BodyBridge()
         self.body_density_kg_m3 = np.zeros(0)
-        self.geometry_version = 0
+        self.geometry_version = next(_GEOMETRY_VERSIONS)
         self.after_step_wall_s = 0.0     # wall time spent in the after_step hooks
         self.add_bodies(body_ids)
         newton = [e for e in O.engines if isinstance(e, NewtonIntegrator)]
@@ -85,7 +91,7 @@ class YadeDem:
         self.bridge.add(body_ids)
         self.body_density_kg_m3 = np.concatenate([self.body_density_kg_m3,
                                                   [_body_density(b) for b in body_ids]])
-        self.geometry_version += 1
+        self.geometry_version = next(_GEOMETRY_VERSIONS)
 
     def remove_bodies(self, body_ids):
         """Bodies that left (outflow, retired): the fluid no longer sees them; their held loads go."""
@@ -101,7 +107,7 @@ class YadeDem:
             O.forces.setPermT(body_id, (0.0, 0.0, 0.0))
         self.bridge.remove(gone)
         self.body_density_kg_m3 = self.body_density_kg_m3[keep]
-        self.geometry_version += 1
+        self.geometry_version = next(_GEOMETRY_VERSIONS)
 
     def read(self):
         return self.bridge.read()

@@ -102,3 +102,28 @@ def test_adding_a_body_twice_is_refused():
         dem.add_bodies([sphere])
     with pytest.raises(ValueError, match="not coupled"):
         dem.remove_bodies([sphere + 1])
+
+
+def test_a_driver_made_anew_over_the_scene_shows_its_bodies():
+    """The invert case makes a new DEM driver over the same bodies after it reloads the scene at a
+    checkpoint, then stones enter.  Whatever changes the two drivers went through, the loop sees
+    every body of the new one: a driver's geometry versions are never ones another driver has
+    given (were they counted per driver, the new driver's second version could be the one the
+    loop last saw from the old, and the loop would keep the old bodies' geometry)."""
+    fluid, dem, loop = _loop()
+    first = O.bodies.append(utils.sphere((0.012, 0.02, 0.02), RADIUS_M))
+    dem.add_bodies([first])
+    smaller = O.bodies.append(utils.sphere((0.02, 0.012, 0.02), 0.6 * RADIUS_M))
+    dem.add_bodies([smaller])                          # two changes in the old driver
+    loop.step()
+    dem.remove_bodies([smaller])
+    O.bodies.erase(smaller)
+    renewed = YadeDem([first], dt_max_s=1e-4)          # as after the scene is reloaded
+    loop.dem.dem = renewed
+    second = O.bodies.append(utils.sphere((0.028, 0.02, 0.02), RADIUS_M))
+    renewed.add_bodies([second])
+    report = loop.step()
+    assert report.force_n.shape == (2, 3)
+    assert _solid_volume_m3(fluid) == pytest.approx(2 * SPHERE_VOLUME_M3, rel=0.02)
+    versions = {dem.geometry_version, renewed.geometry_version, YadeDem([], dt_max_s=1e-4).geometry_version}
+    assert len(versions) == 3
