@@ -134,6 +134,48 @@ def test_runs_killed_at_random_moments_resume_to_the_uninterrupted_answer(refere
     _assert_same_run(reference, out_dir)
 
 
+STALLED = textwrap.dedent("""
+    import sys
+    import time
+    sys.path.insert(0, "cases")
+    import invert
+    from coupling.checkpoint import CheckpointStore
+    commit = CheckpointStore.commit
+
+    def stalled(self, partial):
+        if self._complete():                  # a complete checkpoint is there to fall back on
+            (partial.parent.parent / "stalling").write_text(partial.name)
+            time.sleep(600)                   # every part written, the manifest and rename not yet
+        return commit(self, partial)
+    CheckpointStore.commit = stalled
+    invert.main(sys.argv[1:])
+""")
+
+
+def test_a_kill_in_the_middle_of_a_checkpoints_write_resumes_from_the_one_before(reference, tmp_path):
+    """The kill proves it landed mid-write: the writer is held after writing every part of the
+    second checkpoint and before sealing it (manifest, fsync, rename); SIGKILL then leaves a
+    `.partial` folder with the parts on disk and the pointer on the first checkpoint.  The resume
+    discards the partial one, continues from the first and ends with the uninterrupted answer."""
+    out_dir = tmp_path / "mid_write"
+    proc = subprocess.Popen(["/usr/bin/python3", "-c", STALLED, *ARGS, "--out", str(out_dir)], cwd=REPO, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 600
+    while not (out_dir / "stalling").exists():
+        assert proc.poll() is None, proc.stderr.read()[-3000:]
+        assert time.monotonic() < deadline, "the second checkpoint was never written"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = out_dir / "checkpoints" / (out_dir / "stalling").read_text()
+    assert partial.name.endswith(".partial") and partial.is_dir()
+    assert {"fluid.h5", "scene.yade", "case.npz"} <= {f.name for f in partial.iterdir()}
+    assert _latest(out_dir) + ".partial" != partial.name and (out_dir / "checkpoints" / _latest(out_dir)).is_dir()
+    _run(out_dir, "--resume")
+    assert not partial.exists()
+    _assert_same_run(reference, out_dir)
+
+
 def test_a_damaged_checkpoint_is_passed_over_for_the_previous_one(reference, tmp_path):
     """The newest checkpoint's fluid file cut short (a full disk, a bad copy): the resume says so,
     takes the previous checkpoint, and still ends with the uninterrupted answer."""
