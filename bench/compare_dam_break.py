@@ -195,7 +195,7 @@ def child_bandwidth():
     taus = [np.empty(shape) for _ in range(3)]
     p = solver._pressure_field
     grav = np.zeros(shape)
-    out = [np.empty(shape) for _ in range(2)]
+    out = [np.empty(shape) for _ in range(3)]
     inv_h = tuple(1.0 / h for h in solver.grid.spacing_m)
     phi = solver._phi
     full = (phi > 0.5).astype(float)
@@ -212,8 +212,8 @@ def child_bandwidth():
     measure("momentum_stage, x (9 in, 2 out)", 11,
             lambda: k.momentum_stage(*vel, vel[0], rho[0], (1, 0, 0), taus[0], (0, 1, 0), taus[1], (0, 0, 1), mu, p,
                                      grav, DT_S, inv_h, True, 1, out[0], out[1]))
-    measure("vof_sweep, x (3 in, 2 out, +1 flux re-read)", 6,
-            lambda: k.vof_sweep(phi, full, vel[0], 0, DT_S * 0.5, solver.grid.spacing_m[0], out[0], out[1]))
+    measure("vof_sweep, x (3 in, 3 out, +1 flux re-read)", 7,
+            lambda: k.vof_sweep(phi, full, vel[0], 0, DT_S * 0.5, solver.grid.spacing_m[0], out[0], out[1], out[2]))
     measure("cell_properties (3 in, 3 out)", 6,
             lambda: k.cell_properties(phi, solver._alpha_s, solver._rho_solid, RHO_WATER, RHO_AIR, MU_WATER, MU_AIR,
                                       MU_WATER, out[0], out[1], mu.copy()))

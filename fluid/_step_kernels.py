@@ -285,12 +285,13 @@ def _normal_weight(phi, i, j, k, axis):
     return g_axis / (gx + gy + gz)
 
 
-def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux):
+def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux, clipped):
     """One Weymouth-Yue sweep (advection.vof_sweep): flux[m] across the face between cells
     m and m+1 (where the upwind cell holds a monotone interface along the axis: the WLIC
     blend of the flux across that interface (THINC, or the donor-acceptor bound when the
     downwind cell is empty or full) with the donor-cell flux; donor cell elsewhere), then
-    phi_new = clip(phi - D(flux) + c D(nu), 0, 1)."""
+    phi_new = clip(phi - D(flux) + c D(nu), 0, 1) and clipped = the unclipped value minus
+    phi_new (> 0 where the clip removed water, < 0 where it added some, 0 elsewhere)."""
     n0, n1, n2 = phi.shape
     di, dj, dk = _unit(axis)
     n_axis = phi.shape[axis]
@@ -338,11 +339,14 @@ def _vof_sweep(phi, full_indicator, u_axis, axis, dt_s, h, phi_new, flux):
                 m = i if axis == 0 else (j if axis == 1 else k)
                 if m < 2 or m > n_axis - 3:
                     phi_new[i, j, k] = phi[i, j, k]
+                    clipped[i, j, k] = 0.0
                     continue
                 courant_jump = (u_axis[i + di, j + dj, k + dk] * dt_s / h - u_axis[i, j, k] * dt_s / h)
                 value = (phi[i, j, k] - (flux[i, j, k] - flux[i - di, j - dj, k - dk])
                          + full_indicator[i, j, k] * courant_jump)
-                phi_new[i, j, k] = min(max(value, 0.0), 1.0)
+                bounded = min(max(value, 0.0), 1.0)
+                phi_new[i, j, k] = bounded
+                clipped[i, j, k] = value - bounded
 
 
 def _face_means(rho, rho_fluid, axis, rho_face, rho_fluid_face):

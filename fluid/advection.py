@@ -201,18 +201,22 @@ def thinc_flux(phi_up, gamma, courant):
 
 def vof_sweep(phi, full_indicator, u_axis, axis, dt_s, spacing_m):
     """One Weymouth-Yue directional sweep (the numba kernel _step_kernels.vof_sweep, twin
-    of vof_sweep_numpy).  Returns (phi_new, water_flux) where water_flux[m] is the water
-    volume fraction (of a cell) crossing face m+1 upwards (entries 1 .. n-3 along `axis`
-    of the padded array; the outer ones are ghosts, set 0)."""
+    of vof_sweep_numpy).  Returns (phi_new, water_flux, clipped) where water_flux[m] is the
+    water volume fraction (of a cell) crossing face m+1 upwards (entries 1 .. n-3 along `axis`
+    of the padded array; the outer ones are ghosts, set 0) and clipped the fraction of a cell
+    that the clip to [0, 1] took away (negative: added), per cell (0 in the cells the sweep
+    does not update)."""
     phi_new = np.empty_like(phi)
     flux = np.empty_like(phi)
+    clipped = np.empty_like(phi)
     _step_kernels.kernels().vof_sweep(phi, full_indicator, u_axis, axis, float(dt_s), float(spacing_m[axis]),
-                                      phi_new, flux)
-    return phi_new, flux
+                                      phi_new, flux, clipped)
+    return phi_new, flux, clipped
 
 
 def vof_sweep_numpy(phi, full_indicator, u_axis, axis, dt_s, spacing_m):
-    """One Weymouth-Yue directional sweep by array operations (the twin of vof_sweep)."""
+    """One Weymouth-Yue directional sweep by array operations (the twin of vof_sweep; returns
+    the same three arrays)."""
     h = spacing_m[axis]
     courant_signed = shift_up(u_axis, axis) * dt_s / h  # entry m: face between cells m and m+1
     phi_next = shift_up(phi, axis)
@@ -235,7 +239,8 @@ def vof_sweep_numpy(phi, full_indicator, u_axis, axis, dt_s, spacing_m):
     flux = np.where(interface, weight * across + (1.0 - weight) * donor, donor)
     flux = np.sign(courant_signed) * flux
     phi_new = phi - diff_bwd(flux, axis) + full_indicator * diff_bwd(courant_signed, axis)
-    return np.clip(phi_new, 0.0, 1.0), flux
+    bounded = np.clip(phi_new, 0.0, 1.0)
+    return bounded, flux, phi_new - bounded
 
 
 def normal_weight_numpy(phi, axis):

@@ -127,6 +127,8 @@ class StepReport:
     max_velocity_m_s: float
     water_volume_m3: float
     water_inflow_m3: float          # net water volume that entered through the boundary this step
+    vof_clip_removed_m3: float = 0.0  # water the VOF sweeps' clip to phi <= 1 removed this step
+    vof_clip_added_m3: float = 0.0    # water the clip to phi >= 0 added this step
 
 
 class FluidSolver:
@@ -393,7 +395,7 @@ class FluidSolver:
             infos.append(info)
         self.ghosts.fill_centre(pressure, "pressure")
 
-        phi_new, inflow_m3 = self._stage_vof(velocity, dt_s)
+        phi_new, inflow_m3, (clip_removed_m3, clip_added_m3) = self._stage_vof(velocity, dt_s)
         solid_force = self._stage_solid_force(velocity, dt_s, alpha_face, forced_face, u_solid_face, rho_face,
                                               rho_fluid_face)
         self._check_finite(n, velocity, phi_new, pressure)
@@ -413,7 +415,8 @@ class FluidSolver:
             max_divergence_per_s=d.max(float(np.max(np.abs(divergence)))),
             max_velocity_m_s=d.max(float(max(np.max(np.abs(self.grid.from_padded(velocity[a], a)))
                                             for a in range(3)))),
-            water_volume_m3=self.water_volume_m3(), water_inflow_m3=inflow_m3)
+            water_volume_m3=self.water_volume_m3(), water_inflow_m3=inflow_m3,
+            vof_clip_removed_m3=clip_removed_m3, vof_clip_added_m3=clip_added_m3)
 
     # --- stages -----------------------------------------------------------------------------
     def _stage_solid(self, alpha_s, u_solid, rho_solid, alpha_forced=None):
@@ -493,18 +496,25 @@ class FluidSolver:
         interface neutral; advancing it with u^n (forward Euler) makes it grow by about
         (omega dt)^2 / 2 per step, which still water at dt ~ sqrt(h/g) shows within 100 steps.
         The sweeps are sub-cycled so that each keeps |u| dt / h <= 1/2 (the Weymouth-Yue bound).
-        Returns phi^{n+1} and the net water volume that entered through the boundary."""
+        Returns phi^{n+1}, the net water volume that entered through the boundary, and the water
+        volumes (removed, added) by the sweeps' clip of phi to [0, 1] (the Weymouth-Yue bounds
+        make both zero in exact arithmetic; what remains is round-off and the projection's
+        divergence residual)."""
         g, shape, h = GHOST_LAYERS, self.grid.shape, self.grid.spacing_m
         courant = self.decomposition.max(
             max(float(np.max(np.abs(velocity[a][self.grid.interior(a)]))) * dt_s / h[a] for a in range(3)))
         substeps = max(1, int(np.ceil(courant / 0.5)))
         dt_sub = dt_s / substeps
         phi = self._phi.copy()
-        inflow_cells = 0.0
+        inflow_cells, removed_cells, added_cells = 0.0, 0.0, 0.0
+        cells = self.grid.interior(CENTRE)
         for sub in range(substeps):
             full = (phi > 0.5).astype(float)
             for axis in advection.sweep_order(self.step_index + sub):
-                phi, flux = advection.vof_sweep(phi, full, velocity[axis], axis, dt_sub, h)
+                phi, flux, clipped = advection.vof_sweep(phi, full, velocity[axis], axis, dt_sub, h)
+                clipped = clipped[cells]
+                removed_cells += float(np.sum(np.maximum(clipped, 0.0)))
+                added_cells -= float(np.sum(np.minimum(clipped, 0.0)))
                 name = "xyz"[axis]
                 if not isinstance(self.ghosts.boundaries[name + "-"], Periodic):
                     interior = list(self.grid.interior(CENTRE))
@@ -516,7 +526,9 @@ class FluidSolver:
                     if axis != 0 or d.has_upper_boundary:
                         inflow_cells -= float(np.sum(flux[tuple(high)]))
                 self.ghosts.fill_centre(phi, "phi")
-        return phi, self.decomposition.sum(inflow_cells) * self.grid.cell_volume_m3
+        d, volume = self.decomposition, self.grid.cell_volume_m3
+        removed, added = d.sum(removed_cells) * volume, d.sum(added_cells) * volume
+        return phi, d.sum(inflow_cells) * volume, (removed, added)
 
     def _stage_momentum(self, velocity, rho_face, pressure, mu_c, rho_c, body_force, dt_s):
         """Advection (mass-consistent), viscous, body forces and -grad p over dt_s, forward Euler.

@@ -71,14 +71,25 @@ def test_vof_sweep_matches_numpy_twin(monkeypatch, build, axis):
     u_axis[2:4] = 0.0
     h = (0.5, 0.4, 0.3)
     dt = 0.45 * h[axis] / np.max(np.abs(u_axis))
-    phi_new, flux = advection.vof_sweep(phi, full, u_axis, axis, dt, h)
-    phi_ref, flux_ref = advection.vof_sweep_numpy(phi, full, u_axis, axis, dt, h)
+    phi_new, flux, clipped = advection.vof_sweep(phi, full, u_axis, axis, dt, h)
+    phi_ref, flux_ref, clipped_ref = advection.vof_sweep_numpy(phi, full, u_axis, axis, dt, h)
     cells = [slice(None)] * 3
     cells[axis] = slice(2, -2)
     faces = [slice(None)] * 3
     faces[axis] = slice(1, -2)
     np.testing.assert_allclose(phi_new[tuple(cells)], phi_ref[tuple(cells)], rtol=0, atol=1e-14)
     np.testing.assert_allclose(flux[tuple(faces)], flux_ref[tuple(faces)], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(clipped[tuple(cells)], clipped_ref[tuple(cells)], rtol=0, atol=1e-14)
+    # With the indicator c the wrong way round (1 - H(phi - 1/2)) the Weymouth-Yue bounds no
+    # longer hold and the clip acts: `clipped` is the unclipped update minus phi_new, of the
+    # sign of the side it was clipped on, in both builds alike.
+    phi_new, _, clipped = advection.vof_sweep(phi, 1.0 - full, u_axis, axis, dt, h)
+    phi_ref, _, clipped_ref = advection.vof_sweep_numpy(phi, 1.0 - full, u_axis, axis, dt, h)
+    inside = tuple(cells)
+    np.testing.assert_allclose(clipped[inside], clipped_ref[inside], rtol=0, atol=1e-14)
+    assert np.count_nonzero(clipped[inside] > 0.0) > 0 and np.count_nonzero(clipped[inside] < 0.0) > 0
+    assert np.all(phi_new[inside][clipped[inside] > 0.0] == 1.0)
+    assert np.all(phi_new[inside][clipped[inside] < 0.0] == 0.0)
 
 
 @BUILDS
