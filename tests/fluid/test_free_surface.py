@@ -1,10 +1,23 @@
 """Free surface and the three-phase one-fluid step: invariants and a coarse dam break.
 
 - Still water in a closed tank, surface in mid-cell: stays at rest (|u| < 1e-6 m/s after 1 s)
-  and keeps its volume to round-off.
+  and keeps its volume to round-off; surface a quarter up its cell: max |u| < 1e-10 m/s
+  throughout 20 s (the guard of the still-water modes; the 60 s runs are in
+  test_validation_slow.py).
 - A water drop carried by a uniform velocity through air (ratio 829): the mass-consistent
   momentum transport keeps the velocity uniform (any momentum leak between the phases
-  would show at once), the VOF keeps 0 <= phi <= 1 and the volume to round-off.
+  would show at once), the VOF keeps the volume to round-off and its clip to [0, 1] has
+  nothing to remove.
+
+The clip.  The VOF sweeps clip phi to [0, 1] (advection.py), so phi itself always lies there;
+what shows whether the scheme keeps it bounded is what the clip took away, which every step
+reports (StepReport.vof_clip_removed_m3 and vof_clip_added_m3).  With the Weymouth-Yue flux
+bounds and |u| dt / h <= 1/2 the update stays in [0, 1] in exact arithmetic, whatever the
+velocity's divergence, so the clip may only take round-off: an ulp of a cell (2e-16) per
+interface cell and sweep, which over these runs (at most 1e3 interface cells x 300 sweeps
+against at least 2e3 cells of water) is below 1e-13 of the water volume.  Required: the clip's
+gross volume, removed plus added over the whole run, below 1e-13 of the water volume, the
+same bound as the volume balance.  Measured: 0 exactly in every run here.
 - A fixed solid block at rest in still water receives exactly rho_w V g.
 - Dam break (Martin & Moyce 1952), coarse: front position within 15 %.
 """
@@ -28,18 +41,55 @@ def layer(grid, depth_m):
     return np.broadcast_to(fraction, grid.shape).copy()
 
 
+CLIP_BOUND = 1e-13  # of the water volume, over a whole run (module doc)
+
+
+class ClipCount:
+    """The gross water volume the VOF clip took away or added over the steps passed to `add`."""
+
+    def __init__(self):
+        self.m3 = 0.0
+
+    def add(self, report):
+        self.m3 += report.vof_clip_removed_m3 + report.vof_clip_added_m3
+        return report
+
+
 def test_still_water_stays_at_rest():
     """Measured: max |u| 2e-13 m/s after 1 s (34 steps), volume change 0 m^3 (exactly, as the
     flux differences cancel).  Required: |u| < 1e-6 m/s (brief), |dV|/V < 1e-13."""
     grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
     solver = FluidSolver(grid, WALLS, GRAVITY)
     solver.set_phi(layer(grid, 0.21))
-    volume = solver.water_volume_m3()
+    volume, clip = solver.water_volume_m3(), ClipCount()
     while solver.time_s < 1.0:
-        report = solver.step()
+        report = clip.add(solver.step())
     assert report.max_velocity_m_s < 1e-6
     assert abs(solver.water_volume_m3() - volume) / volume < 1e-13
-    assert 0.0 <= solver.phi.min() and solver.phi.max() <= 1.0
+    assert clip.m3 < CLIP_BOUND * volume, clip.m3
+
+
+def test_still_water_with_the_surface_a_quarter_up_its_cell_stays_still_for_20_s():
+    """The tank above, the surface a quarter up its cell: max |u| below 1e-10 m/s at every step
+    of 20 s.  Round-off alone adds about 3e-14 m/s per second (test_validation_slow.py), so
+    20 s of it is 1e-12; the mode the WLIC weighting removed (THINC switched on along the flat
+    surface) grew from 9e-14 m/s at 1 s to 4e-4 m/s at 17 s, past 1e-10 within about 6 s.
+    Measured: 2.7e-13 m/s (largest over the run); about 5 s."""
+    assert still_water_max_speed(0.25, 20.0) < 1e-10
+
+
+def still_water_max_speed(surface_in_cell, duration_s):
+    """Largest max |u| over a run of still water (the tank of test_still_water_stays_at_rest:
+    6 x 4 x 14 cells of 2 cm, closed, water/air), the surface the given fraction up its cell."""
+    grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
+    solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -GRAVITY_M_S2))
+    z_low = grid.face_positions_m(2)[:-1]
+    level_m = 0.20 + 0.02 * surface_in_cell
+    solver.set_phi(np.broadcast_to(np.clip((level_m - z_low) / 0.02, 0, 1), grid.shape).copy())
+    largest = 0.0
+    while solver.time_s < duration_s:
+        largest = max(largest, solver.step().max_velocity_m_s)
+    return largest
 
 
 def test_drop_in_uniform_flow_keeps_velocity_and_volume():
@@ -63,13 +113,13 @@ def test_drop_in_uniform_flow_keeps_velocity_and_volume():
     solver.set_phi(phi)
     speed = (0.3, 0.2, 0.1)
     solver.set_velocity(*[np.full(grid.public_shape(a), speed[a]) for a in range(3)])
-    volume = solver.water_volume_m3()
+    volume, clip = solver.water_volume_m3(), ClipCount()
     for _ in range(12):  # t = 0.09 s: the drop stays clear of the periodic seam
-        solver.step()
+        clip.add(solver.step())
     deviation = max(np.max(np.abs(q - s)) for q, s in zip(solver.velocity, speed))
     assert deviation < 1e-12, deviation
     assert abs(solver.water_volume_m3() - volume) / volume < 1e-13
-    assert solver.phi.min() >= 0.0 and solver.phi.max() <= 1.0
+    assert clip.m3 < CLIP_BOUND * volume, clip.m3
     # The drop moved as a body: its centroid advanced by speed * t (to a tenth of a cell).
     centroid = np.array([np.sum(c * solver.phi) / np.sum(solver.phi) for c in centres])
     travelled = np.array(speed) * solver.time_s
@@ -132,14 +182,15 @@ def dam_break_front(cells_per_a, t_end_nondim):
     x = grid.cell_centres_m(0)[:, None, None]
     z = grid.cell_centres_m(2)[None, None, :]
     solver.set_phi(((x < a) & (z < 2 * a)) + np.zeros(grid.shape))
-    volume = solver.water_volume_m3()
+    volume, clip = solver.water_volume_m3(), ClipCount()
     scale = np.sqrt(2 * GRAVITY_M_S2 / a)
     times, fronts = [], []
     while solver.time_s * scale < t_end_nondim:
-        solver.step()
+        clip.add(solver.step())
         times.append(solver.time_s * scale)
         fronts.append(h * np.sum(solver.phi[:, 0, 0]) / a)
     assert abs(solver.water_volume_m3() - volume) / volume < 1e-12
+    assert clip.m3 < CLIP_BOUND * volume, clip.m3   # the breaking front included (module doc)
     return np.array(times), np.array(fronts)
 
 
@@ -176,7 +227,8 @@ def test_open_channel_water_balance():
     """Inflow of 0.3 m/s x 0.03 m at x-, free outflow at x+, the 1:20 slope as tilted gravity,
     60 steps of the filling transient.  The change of water volume equals the net water that
     crossed the boundary (the VOF fluxes through the boundary faces) to round-off; measured
-    1.3e-16 of the volume.  Required: 1e-13 of the volume, and 0 <= phi <= 1."""
+    1.3e-16 of the volume.  Required: 1e-13 of the volume, and the clip's gross volume below
+    1e-13 of the volume (module doc)."""
     from fluid.boundary import DischargeInflow, FreeOutflow
     h = 0.01
     grid = MacGrid((0, 0, 0), (h, h, h), (24, 1, 10))
@@ -188,10 +240,10 @@ def test_open_channel_water_balance():
     phi = np.zeros(grid.shape)
     phi[:, :, :3] = 1.0
     solver.set_phi(phi)
-    volume = solver.water_volume_m3()
+    volume, clip = solver.water_volume_m3(), ClipCount()
     for _ in range(60):
-        solver.step()
+        clip.add(solver.step())
     assert solver.water_inflow_total_m3 != 0.0
     imbalance = solver.water_volume_m3() - volume - solver.water_inflow_total_m3
     assert abs(imbalance) < 1e-13 * volume, imbalance
-    assert solver.phi.min() >= 0.0 and solver.phi.max() <= 1.0
+    assert clip.m3 < CLIP_BOUND * volume, clip.m3

@@ -20,6 +20,7 @@ from fluid.boundary import NoSlipWall, Periodic
 from fluid.grid import MacGrid
 from fluid.solver import FluidSolver, PhaseProperties
 from fluid.constants import GRAVITY_M_S2
+from test_free_surface import still_water_max_speed
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -101,21 +102,6 @@ def test_laminar_film_on_the_slope():
     assert abs(film_mean_velocity_error(8)) < 0.02
 
 
-def _still_water_max_speed(surface_in_cell, duration_s):
-    """Largest max |u| over a run of still water (the tank of test_free_surface.py: 6 x 4 x 14
-    cells of 2 cm, closed, water/air), the surface the given fraction up its cell."""
-    from fluid.boundary import NoSlipWall
-    grid = MacGrid((0, 0, 0), (0.02, 0.02, 0.02), (6, 4, 14))
-    solver = FluidSolver(grid, {f: NoSlipWall() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0, 0, -GRAVITY_M_S2))
-    z_low = grid.face_positions_m(2)[:-1]
-    level_m = 0.20 + 0.02 * surface_in_cell
-    solver.set_phi(np.broadcast_to(np.clip((level_m - z_low) / 0.02, 0, 1), grid.shape).copy())
-    largest = 0.0
-    while solver.time_s < duration_s:
-        largest = max(largest, solver.step().max_velocity_m_s)
-    return largest
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("surface_in_cell", [0.25, 0.5, 0.75])
 def test_still_water_round_off_does_not_grow(surface_in_cell):
@@ -138,4 +124,4 @@ def test_still_water_round_off_does_not_grow(surface_in_cell):
       0.29 m/s at 29 s).  Cured by weighting the THINC flux with the interface normal (WLIC).
     With the surface on a cell face (no interface cell) max |u| levels off near 2e-9 m/s (1.1e-9
     at 31 s, 2.1e-9 at 71 s), before and after both cures; not tested here."""
-    assert _still_water_max_speed(surface_in_cell, 60.0) < 1e-10
+    assert still_water_max_speed(surface_in_cell, 60.0) < 1e-10
