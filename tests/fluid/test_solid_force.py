@@ -60,20 +60,77 @@ def test_rigid_co_motion_of_a_moving_body_gives_no_force():
     np.testing.assert_allclose(_total(alpha, faces), 0.0, atol=1e-9)
 
 
-def test_covered_fluid_gives_its_momentum_to_the_body():
-    """A body at u_s = U entering still fluid (u^n = u^{n+1} = 0 on the fluid, the body's share
-    at u_s): every face with alpha_f > 0 contributes alpha_f rho (0 - U)/dt + (alpha_f -
-    alpha_f^before) rho_fluid (0 - U)/dt.  Checked against that sum, face by face; round-off."""
-    alpha = _solid_block(5)
-    before = np.roll(alpha, -1, axis=0)
-    rho, rho_fl, u_s, dt = 1500.0, 1000.0, 0.2, 1e-3
-    zero = np.zeros_like(alpha)
-    alpha_f, before_f = avg_bwd(alpha, 0), avg_bwd(before, 0)
-    face = solid_face_force(zero, zero, dt, alpha_f, alpha_f, before_f, np.full_like(alpha, u_s),
-                            np.full_like(alpha, rho), np.full_like(alpha, rho_fl), 0.0)
-    solid = alpha_f > 0
-    expected = np.sum((alpha_f * rho * (-u_s) + (alpha_f - before_f) * rho_fl * (-u_s))[solid]) / dt
-    assert cell_force_density(alpha, face, 0).sum() == pytest.approx(expected, rel=1e-12)
+def _moving_block_momentum_imbalance(dt_s, rho_solid, cover_term=True):
+    """A 4 x 4 x 4 cell block (4 cm, cut by the cell faces at x) pushed at U = 0.05 m/s along x
+    for 0.8 s (4 cells) through water at rest, in a periodic box of 20 x 10 x 10 cells of 1 cm,
+    no gravity, at the fixed step dt_s.  Returns (impulse the fluid gave the block, the
+    momentum of the fluid outside the block at the end, their relative imbalance):
+    impulse = sum over steps of sum_c solid_force_density_x V_cell dt, outside momentum =
+    sum_f rho_w (1 - b_f) u_f V_cell over the x-faces, b_f the block's face share.  The box is
+    periodic and the water starts at rest, so the block is the only thing that gives the water
+    momentum: what the fluid outside gained is what the block lost to it.  cover_term False
+    runs the same without the covered/uncovered-share term (the solver told at every step that
+    there was no previous step)."""
+    from fluid.boundary import Periodic
+    h, speed_m_s, length_m = 0.01, 0.05, 0.04
+    grid = MacGrid((0, 0, 0), (h, h, h), (20, 10, 10))
+    fluid = FluidSolver(grid, {f: Periodic() for f in ("x-", "x+", "y-", "y+", "z-", "z+")}, (0.0, 0.0, 0.0))
+    fluid.set_phi(np.ones(grid.shape))
+    faces_x = grid.face_positions_m(0)
+
+    def block(x0_m):
+        overlap = np.minimum(faces_x[1:], x0_m + length_m) - np.maximum(faces_x[:-1], x0_m)
+        alpha = np.zeros(grid.shape)
+        alpha[:, 3:7, 3:7] = np.clip(overlap / h, 0.0, 1.0)[:, None, None]
+        return alpha
+
+    impulse = 0.0
+    while fluid.time_s < 0.8 - 1e-9:
+        alpha = block(0.043 + speed_m_s * fluid.time_s)
+        u_solid = np.zeros((3,) + grid.shape)
+        u_solid[0][alpha > 0] = speed_m_s
+        if not cover_term:
+            fluid._alpha_face_before = None
+        fluid.step(dt_s, alpha, u_solid, rho_solid)
+        impulse += fluid.solid_force_density[0].sum() * grid.cell_volume_m3 * dt_s
+    share = 0.5 * (alpha + np.roll(alpha, 1, axis=0))   # x-face m between cells m-1 and m (periodic)
+    outside = 998.2 * grid.cell_volume_m3 * np.sum((1.0 - share) * fluid.velocity[0][:-1])
+    return impulse, outside, (impulse + outside) / abs(impulse)
+
+
+def test_moving_body_momentum_balances_the_fluid_over_a_run():
+    """Neutrally dense block (rho_s = rho_w) pushed through still water (_moving_block_momentum_imbalance):
+    over the whole run the impulse on the block must equal minus the momentum the outside water
+    gained.  The imbalance left is the time error of the split forcing: the forced velocity is
+    not divergence-free, so the momentum stage's face density departs from the cells' by
+    O(dt div u) and the next step takes the cells' again.  It is first order in dt; a missing or
+    wrong exchange term is not (it does not shrink with dt).
+    Measured imbalance: 7.6e-3, 3.4e-3, 1.8e-3 of the impulse at dt = 0.02, 0.01, 0.005 s
+    (U dt / h = 0.1, 0.05, 0.025); without the covered/uncovered-share term -3.1e-2 at 0.01 s
+    and +2.4e-2 at 0.005 s.  Required: at dt = 0.005 s below 2.5e-3 (1.4 x the measured), the
+    ratio of the imbalances at 0.01 and 0.005 s in [1.6, 2.4] (first order: 2), and without
+    the share term an imbalance above 1e-2 at 0.005 s, which shows the check sees the term.
+    About 7 s."""
+    impulse, outside, coarse = _moving_block_momentum_imbalance(0.01, 998.2)
+    _, _, fine = _moving_block_momentum_imbalance(0.005, 998.2)
+    assert impulse < 0 and outside > 0                       # the water is pushed along +x
+    assert abs(fine) < 2.5e-3, (coarse, fine)
+    assert 1.6 <= coarse / fine <= 2.4, (coarse, fine)
+    _, _, without = _moving_block_momentum_imbalance(0.005, 998.2, cover_term=False)
+    assert abs(without) > 1e-2, without
+
+
+@pytest.mark.xfail(strict=True, reason="a dense moving body's exchanged momentum does not balance the fluid's: "
+                                       "the imbalance grows towards 6-7 % of the impulse as dt falls")
+def test_dense_moving_body_momentum_balances_the_fluid_over_a_run():
+    """The block of the test above at rho_s = 2650 kg/m^3 (gravel): the fluid outside does not
+    see the solid's density, so the balance must hold as for the neutral block.  Measured
+    imbalance: 7.6e-3, 3.4e-2, 5.2e-2, 6.3e-2 of the impulse at dt = 0.02, 0.01, 0.005, 0.0025 s:
+    it does not fall with dt but tends to about 7 %, an O(1) error of the exchanged force on a
+    dense moving body (the impulse exceeds what the water gained).  Required as above:
+    below 2.5e-3 at dt = 0.005 s."""
+    _, _, fine = _moving_block_momentum_imbalance(0.005, 2650.0)
+    assert abs(fine) < 2.5e-3, fine
 
 
 def test_bad_dt_names_it():
