@@ -1,5 +1,6 @@
 """The cavity case as users run it: command line, outputs, units (a short run; the Ghia
 comparison is in test_validation_slow.py)."""
+import importlib.util
 import json
 import subprocess
 import sys
@@ -8,7 +9,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from coupling.case import apply_overrides
+
 ROOT = Path(__file__).resolve().parents[2]
+_spec = importlib.util.spec_from_file_location("cavity_case", ROOT / "cases" / "cavity.py")
+cavity = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(cavity)
 
 
 def test_cavity_case_writes_centreline_profiles(tmp_path):
@@ -19,11 +25,23 @@ def test_cavity_case_writes_centreline_profiles(tmp_path):
     assert "NOT steady" in done.stdout  # 0.3 s is too short, and the case says so
     with h5py.File(out / "profiles.h5", "r") as f:
         y, u, x, v = (f[k][...] for k in ("y", "u", "x", "v"))
-    assert y[0] == 0.0 and y[-1] == 1.0 and u[-1] == 1.0 and u[0] == 0.0
-    assert len(y) == len(u) == len(x) == len(v) == 10
-    assert np.all(np.diff(y) > 0) and np.all(np.diff(x) > 0)
-    assert u[-2] > 0.0  # the lid drags the fluid below it along
+        steps = int(f.attrs["steps"])
     assert json.loads((out / "params.json").read_text())["parameters"]["flow"]["reynolds"] == 10.0
+    # The written profiles against the solver itself: the same cavity built and stepped here as
+    # many steps as the file says (one thread, the same arithmetic: bit for bit), its u on the
+    # x-faces at x = L/2 and v on the y-faces at y = L/2, at their cell centres in y and x.
+    solver = cavity.build(apply_overrides(cavity.Params(), ["flow.reynolds=10", "grid.cells=8"]), None)
+    for _ in range(steps):
+        solver.step()
+    u_solver, v_solver = solver.velocity[0], solver.velocity[1]
+    centres = (np.arange(8) + 0.5) / 8
+    assert len(y) == len(u) == len(x) == len(v) == 10
+    np.testing.assert_array_equal(y[1:-1], centres)
+    np.testing.assert_array_equal(x[1:-1], centres)
+    np.testing.assert_array_equal(u[1:-1], u_solver[4, :, 0])
+    np.testing.assert_array_equal(v[1:-1], v_solver[:, 4, 0])
+    # (The end points are the walls' values, which the case appends: inputs, not checked.)
+    assert u[-2] > 0.0  # the lid drags the fluid below it along
 
 
 def test_cavity_case_refuses_bad_parameter(tmp_path):

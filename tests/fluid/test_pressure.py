@@ -356,11 +356,25 @@ def test_hydrostatic_pressure_of_water_under_air_is_exact():
     expected[-1] = -g_z * rho_face_z[-1] * 0.5 * dz
     for k in range(shape[2] - 2, -1, -1):
         expected[k] = expected[k + 1] - g_z * rho_face_z[k + 1] * dz
-    # Bottom pressure ~ rho_w g h_w: an order-one check that the discrete column is hydrostatic.
-    assert expected[0] == pytest.approx(RHO_WATER * GRAVITY_M_S2 * (surface_m - 0.5 * dz), rel=0.05)
     # rel_tol 1e-12 on the residual; the condition number (~ (n/pi)^2 times 833) amplifies it
     # to ~1e-8 in p at most.
     np.testing.assert_allclose(p, np.broadcast_to(expected, shape), rtol=1e-8)
+    # The solver's column against the continuous hydrostatic pressure, p(z) = rho_w g (s - z)
+    # + rho_a g (H - s) under a sharp surface at s, with nothing from the recursion above.  The
+    # cells hold water or air whole (by their centres), and the mixed face between the last
+    # water cell and the first air cell carries the mean density over the dz between their
+    # centres: the column is that of a surface on that face, s_h = 0.625 m here, to the solve's
+    # 1e-8.  Against the true surface the difference is (rho_w - rho_a) g (s_h - s) (110.7 Pa of
+    # the bottom's 5.9 kPa), at most (rho_w - rho_a) g dz / 2.
+    def continuous(surface):
+        top_m = shape[2] * dz
+        return np.where(z < surface, RHO_WATER * GRAVITY_M_S2 * (surface - z) + RHO_AIR * GRAVITY_M_S2 * (top_m - surface),
+                        RHO_AIR * GRAVITY_M_S2 * (top_m - z))
+    surface_on_face_m = (np.count_nonzero(z[0, 0, :] < surface_m)) * dz
+    np.testing.assert_allclose(p, continuous(surface_on_face_m), rtol=1e-8)
+    offset = np.max(np.abs(p - continuous(surface_m)))
+    assert offset == pytest.approx((RHO_WATER - RHO_AIR) * GRAVITY_M_S2 * (surface_on_face_m - surface_m), rel=1e-6)
+    assert offset <= (RHO_WATER - RHO_AIR) * GRAVITY_M_S2 * dz / 2
 
 
 @pytest.mark.parametrize("boundary", [TANK, MIXED, {**ALL_WALL, "x+": "open", "y-": "periodic", "y+": "periodic"}])
