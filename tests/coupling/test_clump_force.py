@@ -52,21 +52,56 @@ def test_resting_clump_in_still_water_gets_hydrostatic_buoyancy():
     assert np.max(np.abs(torque)) < 1e-7 * np.linalg.norm(force) * SIZE_M
 
 
-def test_clump_drag_in_a_stream_against_the_volume_equivalent_sphere():
-    """Stream U = 0.01 m/s, Re = 20 on the volume-equivalent diameter d_v, 8 cells per clump
-    size, box 6 x 3 x 3 sizes, free-slip walls, after 3 d_v/U.  Estimate: Schiller-Naumann drag
-    of the sphere of equal volume.  A compact non-spherical body has more drag than that sphere
-    (Haider & Levenspiel 1989: +10-30 % at Re 20 for sphericity 0.8-0.9), so the band is
-    [0.9, 1.6] of the estimate; the 3-size-wide box adds confinement.  Measured 1.46.  About 40 s."""
-    h = SIZE_M / 8
-    shape = (48, 24, 24)
+def _sphericity_and_volume_equivalent_diameter():
+    """Wadell's sphericity of the clump (surface of the sphere of equal volume over the clump's
+    surface) and that sphere's diameter, from the exact union of the four spheres: each sphere's
+    surface outside the other three by 2e5 Fibonacci points (area to 1e-5), the volume by the
+    divergence theorem over the same surface, V = (1/3) sum_k r^2 integral (o_k . n + r) dOmega."""
+    n = 200_000
+    i = np.arange(n) + 0.5
+    polar, azimuth = np.arccos(1 - 2 * i / n), math.pi * (1 + 5 ** 0.5) * i
+    normals = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=1)
+    area = volume = 0.0
+    for k, (offset, radius) in enumerate(zip(OFFSETS, RADII)):
+        points = offset + radius * normals
+        exposed = np.ones(n, dtype=bool)
+        for j, (other, other_radius) in enumerate(zip(OFFSETS, RADII)):
+            if j != k:
+                exposed &= np.sum((points - other) ** 2, axis=1) >= other_radius ** 2
+        solid_angle = 4 * math.pi / n
+        area += radius ** 2 * solid_angle * np.count_nonzero(exposed)
+        volume += radius ** 2 * solid_angle * np.sum(normals[exposed] @ offset + radius) / 3
+    d_v = (6 * volume / math.pi) ** (1 / 3)
+    return math.pi * d_v ** 2 / area, d_v
+
+
+def haider_levenspiel_cd(reynolds, sphericity):
+    """Haider & Levenspiel (1989), Powder Technol. 58, 63-70, eq. 10: Cd of an isometric
+    particle of the given sphericity, Re on the volume-equivalent diameter."""
+    f = sphericity
+    a = math.exp(2.3288 - 6.4581 * f + 2.4486 * f ** 2)
+    b = 0.0964 + 0.5565 * f
+    c = math.exp(4.905 - 13.8944 * f + 18.4222 * f ** 2 - 10.2599 * f ** 3)
+    d = math.exp(1.4681 + 12.2584 * f - 20.7322 * f ** 2 + 15.8855 * f ** 3)
+    return 24 / reynolds * (1 + a * reynolds ** b) + c / (1 + d / reynolds)
+
+
+def _drag_in_the_box(body, cells_per_size=8):
+    """Drag on a body held at rest in the stream of the test below (Re = 20 on the clump's
+    volume-equivalent diameter d_v, box 6 x 3 x 3 clump sizes, free-slip walls, after 3 d_v/U):
+    body 'clump' or 'sphere' (the sphere of the clump's grid volume, at the same centre)."""
+    h = SIZE_M / cells_per_size
+    shape = (6 * cells_per_size, 3 * cells_per_size, 3 * cells_per_size)
     grid = MacGrid((0, 0, 0), (h, h, h), shape)
     width = shape[1] * h
     u_m_s, rho = 0.01, 1000.0
     centre = np.array([2 * SIZE_M, 0.5 * width, 0.5 * width])
     xgrid, alpha, u_solid, shares = _clump_fields(grid, centre)
-    volume = shares.body_volume_m3()[0]
-    d_v = (6 * volume / math.pi) ** (1 / 3)
+    d_v = (6 * shares.body_volume_m3()[0] / math.pi) ** (1 / 3)
+    if body == "sphere":
+        alpha, u_solid, shares = exchange.solid_fraction_and_velocity(
+            xgrid, centre[None], np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), np.zeros((1, 3)),
+            np.zeros(1, dtype=int), np.zeros((1, 3)), np.array([d_v / 2]))
     mu = rho * u_m_s * d_v / 20.0
     boundaries = {"x-": DischargeInflow(u_m_s * width * width, width), "x+": FreeOutflow(),
                   "y-": FreeSlipWall(), "y+": FreeSlipWall(), "z-": FreeSlipWall(), "z+": FreeSlipWall()}
@@ -75,7 +110,24 @@ def test_clump_drag_in_a_stream_against_the_volume_equivalent_sphere():
     fluid.set_velocity(np.full(grid.public_shape(0), u_m_s), np.zeros(grid.public_shape(1)),
                        np.zeros(grid.public_shape(2)))
     force, _ = _force(fluid, xgrid, alpha, u_solid, shares, centre, rho, end_time_s=3 * d_v / u_m_s)
-    cd_sn = 24 / 20.0 * (1 + 0.15 * 20.0 ** 0.687)
-    estimate = cd_sn * 0.5 * rho * u_m_s ** 2 * math.pi * d_v ** 2 / 4
-    ratio = force[0, 0] / estimate
-    assert 0.9 <= ratio <= 1.6, f"drag {force[0, 0]:.4e} N = {ratio:.3f} x the equivalent sphere's {estimate:.4e} N"
+    return force[0, 0]
+
+
+def test_clump_drag_against_the_volume_equivalent_sphere_in_the_same_box():
+    """The clump's shape effect on drag, Re = 20: its drag over that of the sphere of equal
+    volume held in the same box on the same grid.  The ratio takes out what the box and the
+    grid do to both (the confinement of a 3-size-wide box, 2.6 d_v, and the diffuse surface:
+    the sphere alone reads 1.36 x Schiller-Naumann here), leaving the shape.
+    Reference: Haider & Levenspiel (1989) for the clump's sphericity, 0.898 (computed here from
+    the exact union of its spheres): Cd(0.898) / Cd(1) = 1.012 against their own sphere law,
+    Cd(0.898) / Cd_Schiller-Naumann = 1.079 against the sphere law the code uses; the published
+    estimate of the ratio is thus [1.012, 1.079].  Measured: 1.061, 1.073, 1.076 at 6, 8, 12
+    cells per clump size (this test runs 8).  Band: [1.012 - 0.012, 1.079 + 0.012], the
+    published range widened by the ratio's change from 6 to 8 cells per size (the grid error
+    left at 8 is smaller: 0.003 from 8 to 12).  About 20 s."""
+    sphericity, _ = _sphericity_and_volume_equivalent_diameter()
+    assert sphericity == pytest.approx(0.898, abs=1e-3)
+    own_sphere = haider_levenspiel_cd(20.0, sphericity) / haider_levenspiel_cd(20.0, 1.0)
+    schiller_naumann = haider_levenspiel_cd(20.0, sphericity) / (24 / 20.0 * (1 + 0.15 * 20.0 ** 0.687))
+    ratio = _drag_in_the_box("clump") / _drag_in_the_box("sphere")
+    assert own_sphere - 0.012 <= ratio <= schiller_naumann + 0.012, (ratio, own_sphere, schiller_naumann)
