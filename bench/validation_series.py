@@ -58,12 +58,12 @@ def copy_bandwidth_gb_s():
 # Richardson
 # ----------------------------------------------------------------------------------------------
 def observed_order(spacings, values):
-    """(p, f_inf) from the three finest grids, or (None, None) when the series is not monotone
-    or its order lies outside (0.5, 6) (module doc)."""
+    """(p, f_inf, None) from the three finest grids, or (None, None, why) when the series is not
+    monotone or its order lies outside (0.5, 6) (module doc)."""
     (h1, h2, h3), (f1, f2, f3) = spacings[-3:], values[-3:]
     d12, d23 = f1 - f2, f2 - f3
     if d12 == 0 or d23 == 0 or (d12 > 0) != (d23 > 0):
-        return None, None
+        return None, None, "not monotone"
     target = d12 / d23
 
     def mismatch(p):
@@ -71,7 +71,8 @@ def observed_order(spacings, values):
 
     low, high = 0.5, 6.0
     if mismatch(low) * mismatch(high) > 0:
-        return None, None
+        return None, None, ("the steps grow with refinement (order below 0.5): not in the asymptotic range"
+                            if mismatch(low) > 0 else "order above 6")
     for _ in range(100):
         mid = 0.5 * (low + high)
         if mismatch(low) * mismatch(mid) <= 0:
@@ -79,7 +80,7 @@ def observed_order(spacings, values):
         else:
             low = mid
     p = 0.5 * (low + high)
-    return p, f3 + (f3 - f2) / ((h2 / h3) ** p - 1.0)
+    return p, f3 + (f3 - f2) / ((h2 / h3) ** p - 1.0), None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -153,14 +154,16 @@ def cavity100(grids=(16, 24, 36)):
                  reference_value=GHIA_V_100, values=values_v, **common)]
 
 
-def _drag(reynolds, cells_per_diameter, width_diameters=8.0, upstream_diameters=2.5, flow_units=4.0):
-    """Cd / Schiller-Naumann of the fixed sphere (cases/fixed_sphere_drag.py) after flow_units D/U;
-    the box keeps 5.5 D downstream of the sphere."""
+def _drag(reynolds, cells_per_diameter, width_diameters=8.0, upstream_diameters=2.5, flow_units=4.0,
+          downstream_diameters=5.5):
+    """Cd / Schiller-Naumann of the fixed sphere (cases/fixed_sphere_drag.py) after flow_units D/U,
+    the sphere upstream_diameters behind the inflow and downstream_diameters before the outflow."""
     case = _case("fixed_sphere_drag")
     params = apply_overrides(case.Params(), [
         f"flow.reynolds={reynolds}", f"geometry.cells_per_diameter={cells_per_diameter}",
-        f"geometry.width_diameters={width_diameters}", f"geometry.upstream_diameters={upstream_diameters}",
-        f"geometry.length_diameters={upstream_diameters + 5.5}"])
+        f"geometry.width_diameters={width_diameters}",
+        f"geometry.length_diameters={upstream_diameters + downstream_diameters}",
+        f"geometry.upstream_diameters={upstream_diameters}"])
     fluid, xgrid, alpha_s, u_solid, alpha_forced, shares, centre = case.build(params)
     flow, d = params.flow, params.geometry.diameter_m
     end_time_s = flow_units * d / flow.velocity_m_s
@@ -171,14 +174,15 @@ def _drag(reynolds, cells_per_diameter, width_diameters=8.0, upstream_diameters=
     return cd / case.schiller_naumann_cd(reynolds)
 
 
-def drag(reynolds, grids, flow_units):
+def drag(reynolds, grids, flow_units, upstream_diameters):
     values = []
     for n in grids:
         started = time.perf_counter()
-        values.append(_drag(reynolds, n, flow_units=flow_units))
-        print(f"  drag Re {reynolds:g}, {n} cells/D, 8 D box: Cd/SN {values[-1]:.4f} "
+        values.append(_drag(reynolds, n, upstream_diameters=upstream_diameters, flow_units=flow_units))
+        print(f"  drag Re {reynolds:g}, {n} cells/D, 8 D box, inlet {upstream_diameters:g} D: Cd/SN {values[-1]:.4f} "
               f"({time.perf_counter() - started:.0f} s)", flush=True)
-    return dict(case=f"fixed sphere Re {reynolds:g}, Cd / Schiller-Naumann (8 D box, inlet 2.5 D, {flow_units:g} D/U)",
+    return dict(case=f"fixed sphere Re {reynolds:g}, Cd / Schiller-Naumann (8 D box, inlet {upstream_diameters:g} D, "
+                     f"outflow 5.5 D behind, {flow_units:g} D/U)",
                 reference="Schiller & Naumann (1933) 1", reference_value=1.0, tolerance=0.05, relative=False,
                 tolerance_reason="the correlation's own 5 % from the standard drag curve (Clift, Grace & Weber 1978)",
                 grid_label="cells/D", grids=list(grids), spacings=[1.0 / n for n in grids], values=values)
@@ -187,27 +191,33 @@ def drag(reynolds, grids, flow_units):
 def drag_domain(reynolds=10.0, cells_per_diameter=4, flow_units=4.0):
     """Box width and inlet distance at a coarse grid: how much each changes Cd."""
     lines = []
-    for width, upstream in ((4.0, 2.5), (8.0, 2.5), (12.0, 2.5), (8.0, 5.0)):
+    for width, upstream, downstream in DOMAINS:
         started = time.perf_counter()
-        ratio = _drag(reynolds, cells_per_diameter, width, upstream, flow_units)
-        lines.append((width, upstream, ratio))
-        print(f"  drag Re {reynolds:g}, {cells_per_diameter} cells/D, box {width:g} D, inlet {upstream:g} D: "
-              f"Cd/SN {ratio:.4f} ({time.perf_counter() - started:.0f} s)", flush=True)
+        ratio = _drag(reynolds, cells_per_diameter, width, upstream, flow_units, downstream)
+        lines.append((width, upstream, downstream, ratio))
+        print(f"  drag Re {reynolds:g}, {cells_per_diameter} cells/D, box {width:g} D, inlet {upstream:g} D, "
+              f"outflow {downstream:g} D: Cd/SN {ratio:.4f} ({time.perf_counter() - started:.0f} s)", flush=True)
     return lines
+
+
+# (box width, inlet distance, outflow distance) in D: the case's defaults first, then one at a time
+DOMAINS = ((4.0, 2.5, 5.5), (8.0, 2.5, 5.5), (12.0, 2.5, 5.5), (8.0, 5.0, 5.5), (8.0, 7.5, 5.5), (8.0, 10.0, 5.5),
+           (8.0, 2.5, 10.5))
+SERIES_INLET_D = 8.0   # the grid series: past the 7.5 D where the inlet stops mattering, the sphere centre on a cell face at 3, 4, 6, 8 cells/D
 
 
 # ----------------------------------------------------------------------------------------------
 # Table
 # ----------------------------------------------------------------------------------------------
 def verdict(row):
-    p, estimate = observed_order(row["spacings"], row["values"])
+    p, estimate, why = observed_order(row["spacings"], row["values"])
     reference, tolerance = row["reference_value"], row["tolerance"]
     band = tolerance * abs(reference) if row["relative"] else tolerance
     finest = row["values"][-1]
     errors = [abs(v - reference) for v in row["values"]]
     falling = all(e2 < e1 for e1, e2 in zip(errors, errors[1:]))
     if estimate is None:
-        converged = "none (not monotone)" if p is None else "none"
+        converged = f"none ({why})"
         against = (f"finest {finest:.4g} is {'inside' if abs(finest - reference) <= band else 'OUTSIDE'} the band; "
                    f"error {'falls' if falling else 'does not fall'} with refinement")
     else:
@@ -231,11 +241,11 @@ def print_table(rows, domain, elapsed_s):
               f"{against} | {band}: {row['tolerance_reason']} |")
     if domain:
         print()
-        print("| Re | cells/D | box width | inlet distance | Cd / SN |")
-        print("| --- | --- | --- | --- | --- |")
+        print("| Re | cells/D | box width | inlet distance | outflow distance | Cd / SN |")
+        print("| --- | --- | --- | --- | --- | --- |")
         for reynolds, n, lines in domain:
-            for width, upstream, ratio in lines:
-                print(f"| {reynolds:g} | {n} | {width:g} D | {upstream:g} D | {ratio:.4f} |")
+            for width, upstream, downstream, ratio in lines:
+                print(f"| {reynolds:g} | {n} | {width:g} D | {upstream:g} D | {downstream:g} D | {ratio:.4f} |")
     print()
     print(f"took {elapsed_s / 60:.1f} min; load average {os.getloadavg()[0]:.2f}; "
           f"one-core copy bandwidth {copy_bandwidth_gb_s():.1f} GB/s")
@@ -261,11 +271,11 @@ def main(argv):
         elif name == "cavity100":
             rows.extend(cavity100())
         elif name == "drag10":
-            rows.append(drag(10.0, (4, 6, 8), 4.0))
+            rows.append(drag(10.0, (4, 6, 8, 12), 4.0, SERIES_INLET_D))
         elif name == "drag100":
-            rows.append(drag(100.0, (4, 6, 8), 6.0))
+            rows.append(drag(100.0, (4, 6, 8), 6.0, SERIES_INLET_D))
         elif name == "drag1":
-            rows.append(drag(1.0, (3, 4, 6), 4.0))
+            rows.append(drag(1.0, (3, 4, 6), 4.0, SERIES_INLET_D))
         elif name == "drag_domain":
             domain.append((10.0, 4, drag_domain(10.0, 4, 4.0)))
             domain.append((100.0, 4, drag_domain(100.0, 4, 6.0)))

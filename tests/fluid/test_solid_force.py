@@ -180,17 +180,21 @@ def test_stable_dt_sees_the_imposed_solid_velocity():
 
 
 def test_fixed_sphere_drag_at_re_10_coarse():
-    """The momentum-exchange force on a fixed sphere, Re = 10, 4 cells per diameter, 4 D box
-    cross-section (blockage 4.9 %: Cd 4.24 here against 4.03 in an 8 D box), after 3 D/U:
-    Cd against Schiller-Naumann 4.15.  Measured 4.235 (+2.0 %).  Tolerance 10 %: at 4 cells per
-    diameter the diffuse surface puts the effective diameter uncertain by about h/4 (drag
-    ~ D^1.3 at this Re: +-8 %).  (Forcing the retracted sphere r - 0.3 h instead: 3.33, 0.80 x.)
-    About 10 s."""
+    """The momentum-exchange force on a fixed sphere, Re = 10, 4 cells per diameter, in the
+    domain where neither box nor inlet changes the answer by more than 1 % (8 D square box,
+    inlet 8 D upstream, 5.5 D to the outflow; docs/validation.md: a 12 D box changes Cd by
+    -0.3 %, inlet 10 D against 7.5 D by 0), after 4 D/U: Cd against Schiller-Naumann 4.15.
+    Measured 0.936 x.  Tolerance 10 %: at 4 cells per diameter the diffuse surface puts the
+    effective diameter uncertain by about h/4 (drag ~ D^1.3 at this Re: +-8 %).  This is the
+    coarse rung of a series that does not converge to the correlation: 0.936, 0.991, 1.019 at
+    4, 6, 8 cells/D (docs/validation.md), so the guard pins the coarse grid's value, not the
+    method's converged drag.  About 6 s."""
     params = apply_overrides(drag_case.Params(), ["flow.reynolds=10", "geometry.cells_per_diameter=4",
-                                                  "run.end_time_s=3"])
+                                                  "geometry.width_diameters=8", "geometry.length_diameters=13.5",
+                                                  "geometry.upstream_diameters=8", "run.end_time_s=4"])
     fluid, xgrid, alpha_s, u_solid, alpha_forced, shares, centre = drag_case.build(params)
-    end_time_s = 3 * params.geometry.diameter_m / params.flow.velocity_m_s
-    while fluid.time_s < end_time_s:
+    end_time_s = 4 * params.geometry.diameter_m / params.flow.velocity_m_s
+    while fluid.time_s < end_time_s - 1e-12:
         fluid.step(None, alpha_s, u_solid, 1000.0, alpha_forced=alpha_forced)
     force, _ = exchange.body_forces_and_torques(fluid.solid_force_density, shares, xgrid.cell_volume_m3, centre)
     q = 0.5 * 1000.0 * 0.01 ** 2 * math.pi * 0.01 ** 2 / 4
