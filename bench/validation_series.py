@@ -210,22 +210,33 @@ SERIES_INLET_D = 8.0   # the grid series: past the 7.5 D where the inlet stops m
 # Table
 # ----------------------------------------------------------------------------------------------
 def verdict(row):
+    """(observed order, converged estimate, against the data) as the table writes them."""
     p, estimate, why = observed_order(row["spacings"], row["values"])
     reference, tolerance = row["reference_value"], row["tolerance"]
     band = tolerance * abs(reference) if row["relative"] else tolerance
-    finest = row["values"][-1]
-    errors = [abs(v - reference) for v in row["values"]]
-    falling = all(e2 < e1 for e1, e2 in zip(errors, errors[1:]))
+    values = row["values"]
+    finest = values[-1]
+    errors = [abs(v - reference) for v in values]
+    sides = {v > reference for v in values}
+    if len(sides) > 1:
+        path = "the series crosses the reference"
+    elif all(e2 < e1 for e1, e2 in zip(errors, errors[1:])):
+        path = "the error falls with refinement"
+    elif all(e2 > e1 for e1, e2 in zip(errors, errors[1:])):
+        path = "the error grows with refinement"
+    else:
+        path = "the error is not monotone"
     if estimate is None:
         converged = f"none ({why})"
-        against = (f"finest {finest:.4g} is {'inside' if abs(finest - reference) <= band else 'OUTSIDE'} the band; "
-                   f"error {'falls' if falling else 'does not fall'} with refinement")
+        against = f"finest {finest:.4g} {'inside' if abs(finest - reference) <= band else 'OUTSIDE'} the band; {path}"
     else:
         converged = f"{estimate:.4g}"
         inside = abs(estimate - reference) <= band
-        toward = "toward" if abs(estimate - reference) < abs(row["values"][0] - reference) else "away from"
-        against = (f"{'inside' if inside else 'OUTSIDE'} the band ({estimate - reference:+.3g}); series converges "
-                   f"{toward} the reference; error {'falls' if falling else 'does not fall'} with refinement")
+        against = (f"converged value {'inside' if inside else 'OUTSIDE'} the band ({estimate - reference:+.3g}"
+                   f"{' = ' + format(100 * (estimate - reference) / abs(reference), '+.1f') + ' %' if row['relative'] else ''}); "
+                   f"{path}")
+        if not inside:
+            against += ": the method converges to something other than the reference"
     return ("-" if p is None else f"{p:.2f}"), converged, against
 
 

@@ -23,6 +23,11 @@ Re 100 (6 cells/D).  Cd is reported as
 computed, with the blockage ratio; the validation runs (tests/cases) use the 8 D box, which is
 the blockage correction.
 
+Inlet distance: the default 2.5 D is too short.  Moving the inflow from 2.5 D to 5 D upstream
+lowers Cd by 3.2 % (Re 10), 4.2 % (Re 100) and 4.7 % (Re 1) on the coarse grids; beyond 7.5 D it
+changes Cd by less than 0.5 %; the outflow distance (5.5 D against 10.5 D) by nothing measurable
+(docs/validation.md, whose grid series run with the inlet 8 D upstream).
+
 Times are in seconds (`run.end_time_s`); the flow time D/U is 1 s at the defaults (D = 0.01 m,
 U = 0.01 m/s), and the summary gives the end in D/U as well (`time_flow_units`).
 

@@ -527,8 +527,8 @@ class FluidSolver:
                         inflow_cells -= float(np.sum(flux[tuple(high)]))
                 self.ghosts.fill_centre(phi, "phi")
         d, volume = self.decomposition, self.grid.cell_volume_m3
-        removed, added = d.sum(removed_cells) * volume, d.sum(added_cells) * volume
-        return phi, d.sum(inflow_cells) * volume, (removed, added)
+        removed, added = d.sum_array(np.array([removed_cells, added_cells])) * volume
+        return phi, d.sum(inflow_cells) * volume, (float(removed), float(added))
 
     def _stage_momentum(self, velocity, rho_face, pressure, mu_c, rho_c, body_force, dt_s):
         """Advection (mass-consistent), viscous, body forces and -grad p over dt_s, forward Euler.

@@ -1,5 +1,6 @@
-"""The cavity case as users run it: command line, outputs, units (a short run; the Ghia
-comparison is in test_validation_slow.py)."""
+"""The cavity case as users run it: command line, outputs, units (short runs), and the default
+set's guard of the Ghia rung (Re 100 on 24^2; the full profiles at Re 100, 400 and 1000 are in
+test_validation_slow.py, the resolution series in docs/validation.md)."""
 import importlib.util
 import json
 import subprocess
@@ -63,3 +64,25 @@ def test_cavity_case_stops_once_steady(tmp_path):
     assert summary["max_du_dt_per_s"] < 1.0 and summary["simulated_time_s"] < 0.3
     with h5py.File(out / "profiles.h5", "r") as f:
         assert f.attrs["steady"] and f.attrs["steps"] == summary["steps"]
+
+
+def test_cavity_re_100_on_24_cells_against_ghia():
+    """Re 100 on 24^2 to steady state: u on x = 0.5 at y = 0.4531 and v on y = 0.5 at x = 0.8047
+    (Ghia, Ghia & Shin 1982, Tables I and II: -0.21090 and -0.24533), linear between the cell
+    centres.  The series 16^2, 24^2, 36^2 converges to -0.2146 and -0.2520 at observed orders
+    2.3 and 2.8 (docs/validation.md); measured here -0.20856 and -0.24418.  Required: within
+    0.01 U of Ghia, the slow test's band at Re 100.  About 15 s."""
+    solver = cavity.build(apply_overrides(cavity.Params(), ["flow.reynolds=100", "grid.cells=24"]), None)
+    previous = solver.velocity
+    while True:
+        report = solver.step()
+        current = solver.velocity
+        rate = max(np.max(np.abs(c - p)) for c, p in zip(current, previous)) / report.dt_s
+        previous = current
+        assert solver.time_s < 200.0, "not steady"
+        if rate < 1e-4:      # the case's run.steady_tol_per_s
+            break
+    centres = (np.arange(24) + 0.5) / 24
+    u = np.interp(0.4531, centres, current[0][12, :, 0])
+    v = np.interp(0.8047, centres, current[1][:, 12, 0])
+    assert abs(u - (-0.21090)) < 0.01 and abs(v - (-0.24533)) < 0.01, (u, v)

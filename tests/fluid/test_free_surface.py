@@ -12,14 +12,19 @@
 The clip.  The VOF sweeps clip phi to [0, 1] (advection.py), so phi itself always lies there;
 what shows whether the scheme keeps it bounded is what the clip took away, which every step
 reports (StepReport.vof_clip_removed_m3 and vof_clip_added_m3).  With the Weymouth-Yue flux
-bounds and |u| dt / h <= 1/2 the update stays in [0, 1] in exact arithmetic, whatever the
-velocity's divergence, so the clip may only take round-off: an ulp of a cell (2e-16) per
-interface cell and sweep, which over these runs (at most 1e3 interface cells x 300 sweeps
-against at least 2e3 cells of water) is below 1e-13 of the water volume.  Required: the clip's
+bounds, |u| dt / h <= 1/2 and a divergence-free velocity the update stays in [0, 1] in exact
+arithmetic (Weymouth & Yue 2010), so the clip may only take round-off and the share of the
+projection's divergence residual (its tolerance 1e-8, times |u| dt / h <= 1/2, per interface
+cell and sweep: 5e-9 of a cell at most, and only where a cell sits at 0 or 1 to that
+precision): round-off is an ulp of a cell (2e-16) per interface cell and sweep, which over
+these runs (at most 1e3 interface cells x 300 sweeps against at least 2e3 cells of water) is
+below 1e-13 of the water volume.  Required: the clip's
 gross volume, removed plus added over the whole run, below 1e-13 of the water volume, the
 same bound as the volume balance.  Measured: 0 exactly in every run here.
 - A fixed solid block at rest in still water receives exactly rho_w V g.
-- Dam break (Martin & Moyce 1952), coarse: front position within 15 %.
+- Dam break (Martin & Moyce 1952), coarse: front speed within 10 %, lead 0-20 %.
+- Laminar film on the 1:20 slope against the exact Nusselt film: second order at 4 and 8 cells
+  (slow: about 80 s).
 """
 import numpy as np
 import pytest
@@ -247,3 +252,37 @@ def test_open_channel_water_balance():
     imbalance = solver.water_volume_m3() - volume - solver.water_inflow_total_m3
     assert abs(imbalance) < 1e-13 * volume, imbalance
     assert clip.m3 < CLIP_BOUND * volume, clip.m3
+
+
+def film_mean_velocity_error(cells_in_film):
+    """Relative error of the steady mean velocity of a film of depth H = 0.01 m, nu = 1e-3 m^2/s
+    (a glycerol-like liquid, so that the film is laminar and settles in 0.5 s) on the 1:20
+    slope; periodic along x and y; two air cells and a no-slip lid above (an open air layer
+    would be driven by its own weight along the slope and take seconds to settle)."""
+    depth, nu, rho = 0.01, 1e-3, 1000.0
+    theta = np.arctan(1 / 20)
+    gravity = GRAVITY_M_S2 * np.array([np.sin(theta), 0.0, -np.cos(theta)])
+    h = depth / cells_in_film
+    grid = MacGrid((0, 0, 0), (h, h, h), (1, 1, cells_in_film + 2))
+    walls = {"x-": Periodic(), "x+": Periodic(), "y-": Periodic(), "y+": Periodic(),
+             "z-": NoSlipWall(), "z+": NoSlipWall()}
+    solver = FluidSolver(grid, walls, gravity, PhaseProperties(rho_water_kg_m3=rho, mu_water_Pa_s=rho * nu))
+    phi = np.zeros(grid.shape)
+    phi[..., :cells_in_film] = 1.0
+    solver.set_phi(phi)
+    while solver.time_s < 0.6:  # e^{-pi^2 nu t / (4 H^2)} = 4e-7 of the start-up left
+        solver.step()
+    u = solver.velocity[0][0, 0, :cells_in_film]
+    exact_mean = GRAVITY_M_S2 * np.sin(theta) * depth ** 2 / (3 * nu)
+    return np.mean(u) / exact_mean - 1.0
+
+
+@pytest.mark.slow
+def test_laminar_film_converges_at_second_order():
+    """The film on 4 and 8 cells.  Measured +3.2 % and +0.8 %: the error is the O(h^2) of the
+    no-slip ghost and the surface cell.  Required: the observed order log2(e4 / e8) in
+    [1.8, 2.2] and e8 below 2 %.  About 80 s (the viscous limit sets the step): too long for
+    the default set, which has no film guard."""
+    coarse, fine = film_mean_velocity_error(4), film_mean_velocity_error(8)
+    assert abs(fine) < 0.02, fine
+    assert 1.8 <= np.log2(abs(coarse) / abs(fine)) <= 2.2, (coarse, fine)

@@ -6,7 +6,9 @@
 - Uniform laminar film on the 1:20 slope: the exact Nusselt film, u(z) = g sin(theta) (2 H z - z^2) / (2 nu),
   mean velocity U = g sin(theta) H^2 / (3 nu).  Laminar film flow is chosen over a Manning or
   log-law check because it has an exact solution with no roughness parameter to tune; it
-  tests gravity on the slope, the free surface and the bed's no-slip together.
+  tests gravity on the slope, the free surface and the bed's no-slip together (the film and
+  the still-water tank are built in test_free_surface.py, which runs their default guards).
+- Still water for 60 s, the surface at a quarter, half and three quarters of its cell.
 """
 import subprocess
 import sys
@@ -16,11 +18,7 @@ import h5py
 import numpy as np
 import pytest
 
-from fluid.boundary import NoSlipWall, Periodic
-from fluid.grid import MacGrid
-from fluid.solver import FluidSolver, PhaseProperties
-from fluid.constants import GRAVITY_M_S2
-from test_free_surface import still_water_max_speed
+from test_free_surface import film_mean_velocity_error, still_water_max_speed
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -70,29 +68,6 @@ def test_cavity_against_ghia(tmp_path, reynolds, cells, tolerance):
     keep = np.setdiff1d(np.arange(len(GHIA_X)), GHIA_V_SKIP.get(reynolds, []))
     v_error = np.max(np.abs(np.interp(GHIA_X, x, v) - np.array(GHIA_V[reynolds]))[keep])
     assert u_error < tolerance and v_error < tolerance, (u_error, v_error)
-
-
-def film_mean_velocity_error(cells_in_film):
-    """Relative error of the steady mean velocity of a film of depth H = 0.01 m, nu = 1e-3 m^2/s
-    (a glycerol-like liquid, so that the film is laminar and settles in 0.5 s) on the 1:20
-    slope; periodic along x and y; two air cells and a no-slip lid above (an open air layer
-    would be driven by its own weight along the slope and take seconds to settle)."""
-    depth, nu, rho = 0.01, 1e-3, 1000.0
-    theta = np.arctan(1 / 20)
-    gravity = GRAVITY_M_S2 * np.array([np.sin(theta), 0.0, -np.cos(theta)])
-    h = depth / cells_in_film
-    grid = MacGrid((0, 0, 0), (h, h, h), (1, 1, cells_in_film + 2))
-    walls = {"x-": Periodic(), "x+": Periodic(), "y-": Periodic(), "y+": Periodic(),
-             "z-": NoSlipWall(), "z+": NoSlipWall()}
-    solver = FluidSolver(grid, walls, gravity, PhaseProperties(rho_water_kg_m3=rho, mu_water_Pa_s=rho * nu))
-    phi = np.zeros(grid.shape)
-    phi[..., :cells_in_film] = 1.0
-    solver.set_phi(phi)
-    while solver.time_s < 0.6:  # e^{-pi^2 nu t / (4 H^2)} = 4e-7 of the start-up left
-        solver.step()
-    u = solver.velocity[0][0, 0, :cells_in_film]
-    exact_mean = GRAVITY_M_S2 * np.sin(theta) * depth ** 2 / (3 * nu)
-    return np.mean(u) / exact_mean - 1.0
 
 
 @pytest.mark.slow
