@@ -70,7 +70,7 @@ def _our_solver(cells, size_m, column_m, comm=None):
     boundaries["z+"] = FreeOutflow()
     solver = FluidSolver(grid, boundaries, (0.0, 0.0, -foam.GRAVITY_M_S2),
                          PhaseProperties(rho_water_kg_m3=RHO_WATER, rho_air_kg_m3=RHO_AIR,
-                                         mu_water_Pa_s=MU_WATER, mu_air_Pa_s=MU_AIR),
+                                         mu_water_pa_s=MU_WATER, mu_air_pa_s=MU_AIR),
                          decomposition=None if comm is None else SlabDecomposition(grid, comm))
     a_m, b_m, c_m = column_m
     b_m = size_m[1] if b_m is None else b_m

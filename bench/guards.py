@@ -55,7 +55,7 @@ def main():
     fluid = invert.build_fluid(p, grid, blocked, depth_m, world())
     for _ in range(3):
         fluid.step()
-    fields = [fluid._velocity[0], fluid._velocity[1], fluid._velocity[2], fluid.phi, fluid.pressure_Pa]
+    fields = [fluid._velocity[0], fluid._velocity[1], fluid._velocity[2], fluid.phi, fluid.pressure_pa]
     fluid_guards_us = median_us(lambda: [all_finite(f) for f in fields + fields[:2]], 200)
     fluid_step_us = median_us(fluid.step, 10)
     fluid_dt_s = fluid.step().dt_s

@@ -87,7 +87,7 @@ def build(params, comm):
     grid = MacGrid((0.0, 0.0, 0.0), (h, h, h), (n, n, 1))
     boundaries = {"x-": NoSlipWall(), "x+": NoSlipWall(), "y-": NoSlipWall(),
                   "y+": NoSlipWall(velocity_m_s=(1.0, 0.0, 0.0)), "z-": Periodic(), "z+": Periodic()}
-    fluid = PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=1.0 / params.flow.reynolds)
+    fluid = PhaseProperties(rho_water_kg_m3=1.0, mu_water_pa_s=1.0 / params.flow.reynolds)
     solver = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), fluid, SolverSettings(limiter=params.scheme.limiter),
                          decomposition=SlabDecomposition(grid, comm))
     solver.set_phi(np.ones(solver.grid.shape))

@@ -121,7 +121,7 @@ def build(params, comm=None):
                   "x+": FreeOutflow(), "y-": FreeSlipWall(), "y+": FreeSlipWall(),
                   "z-": FreeSlipWall(), "z+": FreeSlipWall()}
     mu = flow.density_kg_m3 * flow.velocity_m_s * d / flow.reynolds
-    properties = PhaseProperties(rho_water_kg_m3=flow.density_kg_m3, mu_water_Pa_s=mu)
+    properties = PhaseProperties(rho_water_kg_m3=flow.density_kg_m3, mu_water_pa_s=mu)
     fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), properties, decomposition=SlabDecomposition(grid, comm))
     block = fluid.grid
     fluid.set_phi(np.ones(block.shape))

@@ -255,7 +255,7 @@ def build_fluid(p, grid, blocked, water_depth_m, comm):
     inflow = DischargeInflow(p.flow.discharge_m3_s, surface_m, vertical_axis=2, blocked_fraction=blocked)
     boundaries = {"x-": inflow, "x+": FreeOutflow(), "y-": FreeSlipWall(), "y+": FreeSlipWall(),
                   "z-": FreeSlipWall(), "z+": FreeSlipWall()}
-    properties = PhaseProperties(rho_water_kg_m3=p.flow.water_density_kg_m3, mu_water_Pa_s=p.flow.water_viscosity_pa_s,
+    properties = PhaseProperties(rho_water_kg_m3=p.flow.water_density_kg_m3, mu_water_pa_s=p.flow.water_viscosity_pa_s,
                                  rho_solid_kg_m3=p.gravel.density_kg_m3)
     decomposition = SlabDecomposition(grid, comm)
     fluid = FluidSolver(grid, boundaries, invert_scene.gravity_in_channel_frame(p.channel.bed_slope), properties,
@@ -681,7 +681,7 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
         fragments = stone_frame(sorted(traffic.fragments))
         inv = engine.invert
         output.write_frame(time_s, {"phi": fields["phi"], "velocity_m_s": velocity_c,
-                                    "pressure_pa": fields["pressure_Pa"], "alpha_s": fields["alpha_s"]}, {
+                                    "pressure_pa": fields["pressure_pa"], "alpha_s": fields["alpha_s"]}, {
             "gravel": {"position_m": members, "radius_m": member_radius, **member_data},
             "fragments": {"position_m": fragments[0], "radius_m": fragments[1],
                           "velocity_m_s": fragments[2]["velocity_m_s"]},
@@ -727,7 +727,7 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
               f"{summary['abraded_volume_m3']:.3g} m3 ({summary['worn_volume_m3']:.3g} worn, "
               f"{summary['fractured_volume_m3']:.3g} fractured), centre share {figure('centre_share_of_abrasion', '.2f')}; "
               f"water depth {summary['water_depth_m']:.3f} m (Manning {depth_m:.3f}), velocity "
-              f"{summary['mean_velocity_ms']:.2f} m/s (Manning {velocity_m_s:.2f}). Results in {out_dir}/", flush=True)
+              f"{summary['mean_velocity_m_s']:.2f} m/s (Manning {velocity_m_s:.2f}). Results in {out_dir}/", flush=True)
     return record_out
 
 
@@ -752,9 +752,9 @@ def _summary(p, loop, engine, traffic, gauges, water_history, water_start_m3, sp
         "bed_slope": p.channel.bed_slope,
         "discharge_m3s": float(gauges["section_discharge_m3_s"].mean()),
         "discharge_inflow_m3s": p.flow.discharge_m3_s,
-        "water_depth_m": depth_m, "mean_velocity_ms": velocity_m_s, "hydraulic_radius_m": flow_section.hydraulic_radius_m(depth_m),
+        "water_depth_m": depth_m, "mean_velocity_m_s": velocity_m_s, "hydraulic_radius_m": flow_section.hydraulic_radius_m(depth_m),
         "uniform_flow_estimate": {"method": f"Manning, n = {p.flow.manning_n:g} s/m^(1/3), the grid's open section",
-                                  "water_depth_m": depth_manning_m, "mean_velocity_ms": velocity_manning_m_s,
+                                  "water_depth_m": depth_manning_m, "mean_velocity_m_s": velocity_manning_m_s,
                                   "hydraulic_radius_m": radius_manning_m},
         "water_volume_error_m3": float(gauges["water_inflow_total_m3"] - (water_now - water_start_m3)),
         "water_volume_m3": water_now,

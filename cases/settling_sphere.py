@@ -165,7 +165,7 @@ def build_fluid(params, comm=None):
     grid = MacGrid((0.0, 0.0, 0.0), spacing, shape)
     walls = {face: NoSlipWall() for face in ("x-", "x+", "y-", "y+", "z-", "z+")}
     properties = PhaseProperties(rho_water_kg_m3=params.liquid.density_kg_m3,
-                                 mu_water_Pa_s=params.liquid.viscosity_pa_s,
+                                 mu_water_pa_s=params.liquid.viscosity_pa_s,
                                  rho_solid_kg_m3=params.sphere.density_kg_m3)
     fluid = FluidSolver(grid, walls, (0.0, 0.0, -GRAVITY_M_S2), properties,
                         decomposition=SlabDecomposition(grid, comm))

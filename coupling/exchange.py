@@ -609,11 +609,11 @@ def solid_fraction_and_velocity(grid, body_centre_m, body_quat_wxyz, body_veloci
     return alpha_s.reshape(grid.shape), u_solid.reshape((3,) + grid.shape), shares
 
 
-def body_forces_and_torques(solid_force_density_N_m3, shares, cell_volume_m3, body_centre_m,
+def body_forces_and_torques(solid_force_density_n_m3, shares, cell_volume_m3, body_centre_m,
                             other_solid_volume_m3=None):
     """Grid to particles.
 
-    solid_force_density_N_m3 (3, nx, ny, nz): fluid force per unit cell volume on the solid
+    solid_force_density_n_m3 (3, nx, ny, nz): fluid force per unit cell volume on the solid
     in each cell.  shares: CellShares of the bodies; body_centre_m (B, 3): the point the
     torque is taken about.  other_solid_volume_m3 (nx, ny, nz): solid volume per cell that
     belongs to bodies *not* in `shares` (e.g. StaticSolid.volume_field_m3 when mapping to
@@ -621,12 +621,12 @@ def body_forces_and_torques(solid_force_density_N_m3, shares, cell_volume_m3, bo
 
     Returns F (B, 3) in N and T (B, 3) in N m.
     """
-    force = np.asarray(solid_force_density_N_m3, dtype=float)
+    force = np.asarray(solid_force_density_n_m3, dtype=float)
     if force.ndim != 4 or force.shape[0] != 3:
-        raise ValueError(f"solid_force_density_N_m3 must have shape (3, nx, ny, nz), got {force.shape}")
+        raise ValueError(f"solid_force_density_n_m3 must have shape (3, nx, ny, nz), got {force.shape}")
     n_cells = int(np.prod(force.shape[1:]))
     if shares.cell_flat.size and shares.cell_flat.max() >= n_cells:
-        raise ValueError("solid_force_density_N_m3 is smaller than the grid the shares were made on")
+        raise ValueError("solid_force_density_n_m3 is smaller than the grid the shares were made on")
     if not cell_volume_m3 > 0:
         raise ValueError(f"cell_volume_m3 must be positive, got {cell_volume_m3!r}")
     centre = _check_array("body_centre_m", body_centre_m, (shares.n_body, 3))

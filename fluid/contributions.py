@@ -61,11 +61,11 @@ class UniformForceDensity:
     """A force per unit volume, the same on every face and at every time: e.g. the mean pressure
     gradient -dP/dx that drives the flow through a periodic reach (then f = (-dP/dx, 0, 0))."""
 
-    def __init__(self, force_density_N_m3):
-        self.force_density_N_m3 = _vector(force_density_N_m3, "force_density_N_m3")
+    def __init__(self, force_density_n_m3):
+        self.force_density_n_m3 = _vector(force_density_n_m3, "force_density_n_m3")
 
     def face_force_density(self, faces):
-        return tuple(np.full_like(faces.rho[a], self.force_density_N_m3[a]) for a in range(3))
+        return tuple(np.full_like(faces.rho[a], self.force_density_n_m3[a]) for a in range(3))
 
 
 class SmagorinskyViscosity:

@@ -121,7 +121,7 @@ class FieldWriter:
         u, v, w = whole["u"], whole["v"], whole["w"]
         velocity = np.stack([0.5 * (u[1:] + u[:-1]), 0.5 * (v[:, 1:] + v[:, :-1]),
                              0.5 * (w[:, :, 1:] + w[:, :, :-1])])
-        fields = {"phi": whole["phi"], "pressure_pa": whole["pressure_Pa"], "velocity_m_s": velocity,
+        fields = {"phi": whole["phi"], "pressure_pa": whole["pressure_pa"], "velocity_m_s": velocity,
                   "alpha_s": whole["alpha_s"], "solid_force_density_n_m3": whole["solid_force_density"]}
         fields.update(extra or {})
         self.write(solver.time_s, fields)

@@ -48,7 +48,7 @@ from .stencils import avg_fwd
 
 
 def solid_face_force(velocity_end, velocity_start, dt_s, alpha_face, forced_face, forced_face_before,
-                     u_solid_face, rho_face, rho_fluid_face, gravity_ms2_component):
+                     u_solid_face, rho_face, rho_fluid_face, gravity_m_s2_component):
     """G_f = g_f / alpha_f (N/m^3 of solid on the face; 0 where alpha_f = 0) on one axis's faces.
 
     velocity_end: u^{n+1}; velocity_start: u^n before the forcing; alpha_face: the solid's
@@ -58,8 +58,8 @@ def solid_face_force(velocity_end, velocity_start, dt_s, alpha_face, forced_face
     if not dt_s > 0:
         raise ValueError(f"dt_s must be > 0 (got {dt_s!r})")
     solid = alpha_face > 0
-    g_face = (forced_face * (rho_face * (velocity_end - u_solid_face) / dt_s - rho_fluid_face * gravity_ms2_component)
-              - (alpha_face - forced_face) * rho_fluid_face * gravity_ms2_component)
+    g_face = (forced_face * (rho_face * (velocity_end - u_solid_face) / dt_s - rho_fluid_face * gravity_m_s2_component)
+              - (alpha_face - forced_face) * rho_fluid_face * gravity_m_s2_component)
     if forced_face_before is not None:
         g_face = g_face + (forced_face - forced_face_before) * rho_fluid_face * (velocity_start - u_solid_face) / dt_s
     return np.where(solid, g_face / np.where(solid, alpha_face, 1.0), 0.0)

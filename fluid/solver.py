@@ -74,20 +74,20 @@ class FluidStepError(RuntimeError):
 class PhaseProperties:
     rho_water_kg_m3: float = 998.2    # 20 C
     rho_air_kg_m3: float = 1.204
-    mu_water_Pa_s: float = 1.002e-3
-    mu_air_Pa_s: float = 1.813e-5
+    mu_water_pa_s: float = 1.002e-3
+    mu_air_pa_s: float = 1.813e-5
     rho_solid_kg_m3: float = 2650.0   # gravel (quartz) default when the coupling gives none
-    mu_solid_Pa_s: float = None       # None: same as water (see module doc)
+    mu_solid_pa_s: float = None       # None: same as water (see module doc)
 
     def __post_init__(self):
-        for name in ("rho_water_kg_m3", "rho_air_kg_m3", "mu_water_Pa_s", "mu_air_Pa_s", "rho_solid_kg_m3"):
+        for name in ("rho_water_kg_m3", "rho_air_kg_m3", "mu_water_pa_s", "mu_air_pa_s", "rho_solid_kg_m3"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0 (got {value!r})")
-        if self.mu_solid_Pa_s is None:
-            object.__setattr__(self, "mu_solid_Pa_s", self.mu_water_Pa_s)
-        elif not (np.isfinite(self.mu_solid_Pa_s) and self.mu_solid_Pa_s > 0):
-            raise ValueError(f"mu_solid_Pa_s must be > 0 (got {self.mu_solid_Pa_s!r})")
+        if self.mu_solid_pa_s is None:
+            object.__setattr__(self, "mu_solid_pa_s", self.mu_water_pa_s)
+        elif not (np.isfinite(self.mu_solid_pa_s) and self.mu_solid_pa_s > 0):
+            raise ValueError(f"mu_solid_pa_s must be > 0 (got {self.mu_solid_pa_s!r})")
 
 
 @dataclass(frozen=True)
@@ -197,7 +197,7 @@ class FluidSolver:
         return self.grid.from_padded(self._phi, CENTRE)
 
     @property
-    def pressure_Pa(self):
+    def pressure_pa(self):
         return self.grid.from_padded(self._pressure_field, CENTRE)
 
     @property
@@ -226,13 +226,13 @@ class FluidSolver:
 
     def gather_fields(self, root=0):
         """The whole grid's public fields on `root` (None elsewhere), for output: u, v, w on their
-        faces, phi, pressure_Pa, alpha_s (nx, ny, nz), solid_force_density (3, nx, ny, nz).
+        faces, phi, pressure_pa, alpha_s (nx, ny, nz), solid_force_density (3, nx, ny, nz).
         Collective."""
         d = self.decomposition
         u, v, w = self.velocity
         fields = {"u": d.gather_x(u, extra_last=1, root=root), "v": d.gather_x(v, root=root),
                   "w": d.gather_x(w, root=root), "phi": d.gather_x(self.phi, root=root),
-                  "pressure_Pa": d.gather_x(self.pressure_Pa, root=root),
+                  "pressure_pa": d.gather_x(self.pressure_pa, root=root),
                   "alpha_s": d.gather_x(self.alpha_s, root=root),
                   "solid_force_density": d.gather_x(self._solid_force, x_axis=1, root=root)}
         return fields if d.rank == root else None
@@ -460,8 +460,8 @@ class FluidSolver:
     def _cell_properties(self, phi, alpha, rho_solid):
         pp = self.properties
         rho, rho_fluid, mu = np.empty_like(phi), np.empty_like(phi), np.empty_like(phi)
-        kernels().cell_properties(phi, alpha, rho_solid, pp.rho_water_kg_m3, pp.rho_air_kg_m3, pp.mu_water_Pa_s,
-                                  pp.mu_air_Pa_s, pp.mu_solid_Pa_s, rho, rho_fluid, mu)
+        kernels().cell_properties(phi, alpha, rho_solid, pp.rho_water_kg_m3, pp.rho_air_kg_m3, pp.mu_water_pa_s,
+                                  pp.mu_air_pa_s, pp.mu_solid_pa_s, rho, rho_fluid, mu)
         return rho, rho_fluid, mu
 
     def _viscosity(self, mu_c, velocity, rho_c):

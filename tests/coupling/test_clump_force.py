@@ -105,7 +105,7 @@ def _drag_in_the_box(body, cells_per_size=8):
     mu = rho * u_m_s * d_v / 20.0
     boundaries = {"x-": DischargeInflow(u_m_s * width * width, width), "x+": FreeOutflow(),
                   "y-": FreeSlipWall(), "y+": FreeSlipWall(), "z-": FreeSlipWall(), "z+": FreeSlipWall()}
-    fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), PhaseProperties(rho_water_kg_m3=rho, mu_water_Pa_s=mu))
+    fluid = FluidSolver(grid, boundaries, (0.0, 0.0, 0.0), PhaseProperties(rho_water_kg_m3=rho, mu_water_pa_s=mu))
     fluid.set_phi(np.ones(shape))
     fluid.set_velocity(np.full(grid.public_shape(0), u_m_s), np.zeros(grid.public_shape(1)),
                        np.zeros(grid.public_shape(2)))

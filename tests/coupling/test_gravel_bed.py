@@ -62,13 +62,13 @@ def _bed():
     return np.concatenate(centres), np.concatenate(radii), np.concatenate(body), names
 
 
-def _channel(gravity_m_s2, viscosity_Pa_s):
+def _channel(gravity_m_s2, viscosity_pa_s):
     """The water-filled periodic channel at rest and the bed's exchange fields (held at rest)."""
     grid = MacGrid((0.0, 0.0, 0.0), (H_M, H_M, H_M), CELLS)
     boundaries = {"x-": Periodic(), "x+": Periodic(), "y-": Periodic(), "y+": Periodic(),
                   "z-": FreeSlipWall(), "z+": FreeSlipWall()}
     fluid = FluidSolver(grid, boundaries, gravity_m_s2,
-                        PhaseProperties(rho_water_kg_m3=RHO_W, mu_water_Pa_s=viscosity_Pa_s))
+                        PhaseProperties(rho_water_kg_m3=RHO_W, mu_water_pa_s=viscosity_pa_s))
     fluid.set_phi(np.ones(CELLS))
     centre, radius, body, names = _bed()
     xgrid = exchange.ExchangeGrid(grid.origin_m, grid.spacing_m, grid.shape)

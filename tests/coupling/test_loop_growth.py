@@ -30,7 +30,7 @@ SPHERE_VOLUME_M3 = 4.0 / 3.0 * math.pi * RADIUS_M ** 3
 def _loop():
     grid = MacGrid((0.0, 0.0, 0.0), (H_M,) * 3, CELLS)
     fluid = FluidSolver(grid, {face: FreeSlipWall() for face in ("x-", "x+", "y-", "y+", "z-", "z+")},
-                        (0.0, 0.0, 0.0), PhaseProperties(rho_water_kg_m3=1000.0, mu_water_Pa_s=1e-3))
+                        (0.0, 0.0, 0.0), PhaseProperties(rho_water_kg_m3=1000.0, mu_water_pa_s=1e-3))
     fluid.set_phi(np.ones(CELLS))
     O.reset()
     O.materials.append(FrictMat(young=1e7, poisson=0.3, density=2650.0))

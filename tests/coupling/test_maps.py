@@ -471,7 +471,7 @@ def test_bad_input_names_the_parameter():
     with pytest.raises(ValueError, match="spacing_m"):
         ExchangeGrid((0, 0, 0), (0.01, 0.0, 0.01), (4, 4, 4))
     _, _, shares = solid_fraction_and_velocity(grid, **ok)
-    with pytest.raises(ValueError, match="solid_force_density_N_m3"):
+    with pytest.raises(ValueError, match="solid_force_density_n_m3"):
         body_forces_and_torques(np.zeros((4, 4, 4)), shares, grid.cell_volume_m3, [[0.02] * 3])
     with pytest.raises(ValueError, match="other_solid_volume_m3"):
         body_forces_and_torques(np.zeros((3, 4, 4, 4)), shares, grid.cell_volume_m3, [[0.02] * 3],

@@ -62,7 +62,7 @@ def fields():
             for axis, u in enumerate(solver.velocity):
                 out[f"{name}_velocity_{axis}"] = u
             out[f"{name}_phi"] = solver.phi
-            out[f"{name}_pressure"] = solver.pressure_Pa
+            out[f"{name}_pressure"] = solver.pressure_pa
             out[f"{name}_solid_force"] = solver.solid_force_density
             out[f"{name}_dt"] = np.array([r.dt_s for r in reports])
             out[f"{name}_iterations"] = np.array([r.pressure_iterations for r in reports])

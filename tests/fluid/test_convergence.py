@@ -24,7 +24,7 @@ def taylor_green_error(cells, dt_over_h, limiter, nu=0.01, t_end=1.0):
     h = 2 * np.pi / cells
     grid = MacGrid((0, 0, 0), (h, h, h), (cells, cells, 1))
     solver = FluidSolver(grid, PERIODIC, (0, 0, 0),
-                         PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=nu),
+                         PhaseProperties(rho_water_kg_m3=1.0, mu_water_pa_s=nu),
                          SolverSettings(cfl=0.5, limiter=limiter))
     solver.set_phi(np.ones(grid.shape))
     x_face, y_cell = grid.face_positions_m(0)[:, None, None], grid.cell_centres_m(1)[None, :, None]
@@ -77,7 +77,7 @@ def poiseuille_error(cells, t_end_s):
     h = height / cells
     grid = MacGrid((0, 0, 0), (h, h, h), (1, cells, 1))
     walls = {**PERIODIC, "y-": NoSlipWall(), "y+": NoSlipWall()}
-    solver = FluidSolver(grid, walls, (g, 0, 0), PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=nu),
+    solver = FluidSolver(grid, walls, (g, 0, 0), PhaseProperties(rho_water_kg_m3=1.0, mu_water_pa_s=nu),
                          SolverSettings(viscous_safety=1.0))
     solver.set_phi(np.ones(grid.shape))
     while solver.time_s < t_end_s:
@@ -124,7 +124,7 @@ def _taylor_green_16(settings):
     """A 16 x 16 periodic Taylor-Green vortex (unit density, mu = 0.01) at t = 0."""
     h = 2 * np.pi / 16
     grid = MacGrid((0, 0, 0), (h, h, h), (16, 16, 1))
-    solver = FluidSolver(grid, PERIODIC, (0, 0, 0), PhaseProperties(rho_water_kg_m3=1.0, mu_water_Pa_s=0.01), settings)
+    solver = FluidSolver(grid, PERIODIC, (0, 0, 0), PhaseProperties(rho_water_kg_m3=1.0, mu_water_pa_s=0.01), settings)
     solver.set_phi(np.ones(grid.shape))
     xf, yc = grid.face_positions_m(0)[:, None, None], grid.cell_centres_m(1)[None, :, None]
     xc, yf = grid.cell_centres_m(0)[:, None, None], grid.face_positions_m(1)[None, :, None]

@@ -266,7 +266,7 @@ def film_mean_velocity_error(cells_in_film):
     grid = MacGrid((0, 0, 0), (h, h, h), (1, 1, cells_in_film + 2))
     walls = {"x-": Periodic(), "x+": Periodic(), "y-": Periodic(), "y+": Periodic(),
              "z-": NoSlipWall(), "z+": NoSlipWall()}
-    solver = FluidSolver(grid, walls, gravity, PhaseProperties(rho_water_kg_m3=rho, mu_water_Pa_s=rho * nu))
+    solver = FluidSolver(grid, walls, gravity, PhaseProperties(rho_water_kg_m3=rho, mu_water_pa_s=rho * nu))
     phi = np.zeros(grid.shape)
     phi[..., :cells_in_film] = 1.0
     solver.set_phi(phi)

@@ -46,7 +46,7 @@ def test_checkpoint_resumes_bitwise():
     for a, b in zip(straight.velocity, resumed.velocity):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(straight.phi, resumed.phi)
-    np.testing.assert_array_equal(straight.pressure_Pa, resumed.pressure_Pa)
+    np.testing.assert_array_equal(straight.pressure_pa, resumed.pressure_pa)
     assert straight.time_s == resumed.time_s and straight.step_index == resumed.step_index == 8
 
 

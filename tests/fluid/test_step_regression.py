@@ -56,7 +56,7 @@ def test_a_registered_body_force_acts_as_gravity_does_on_water():
     assert not np.array_equal(by_gravity.velocity[2], _periodic_water(g).velocity[2])
     for a in range(3):
         assert np.array_equal(by_gravity.velocity[a], by_force.velocity[a])
-    assert np.array_equal(by_gravity.pressure_Pa, by_force.pressure_Pa)
+    assert np.array_equal(by_gravity.pressure_pa, by_force.pressure_pa)
 
 
 def test_les_is_the_registered_smagorinsky_contribution():
@@ -77,7 +77,7 @@ def test_contributions_without_their_method_are_refused():
         solver.add_body_force(object())
     with pytest.raises(TypeError, match="cell_viscosity"):
         solver.add_viscosity(object())
-    with pytest.raises(ValueError, match="force_density_N_m3"):
+    with pytest.raises(ValueError, match="force_density_n_m3"):
         UniformForceDensity((1.0, 2.0))
     with pytest.raises(ValueError, match="time_integrator"):
         SolverSettings(time_integrator="rk4")

@@ -36,7 +36,7 @@ def main(out_path, n_steps):
     grid = MacGrid((0.0, 0.0, 0.0), (H_M,) * 3, CELLS)
     walls = {face: FreeSlipWall() for face in ("y-", "y+", "z-", "z+")}
     walls["x-"] = walls["x+"] = Periodic()
-    properties = PhaseProperties(rho_water_kg_m3=RHO_WATER_KG_M3, mu_water_Pa_s=1e-3, rho_solid_kg_m3=RHO_GRAVEL_KG_M3)
+    properties = PhaseProperties(rho_water_kg_m3=RHO_WATER_KG_M3, mu_water_pa_s=1e-3, rho_solid_kg_m3=RHO_GRAVEL_KG_M3)
     decomposition = SlabDecomposition(grid, comm, periodic_x=True)
     fluid = FluidSolver(grid, walls, (0.0, 0.0, 0.0), properties, decomposition=decomposition)
     fluid.set_phi(np.ones(fluid.grid.shape))
