@@ -29,10 +29,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from coupling import exchange  # noqa: E402
 from coupling.case import apply_overrides  # noqa: E402
 from fluid.constants import GRAVITY_M_S2  # noqa: E402
+from invert_coupled import copy_bandwidth_gb_s  # noqa: E402
 
 
 def _case(name):
@@ -40,18 +42,6 @@ def _case(name):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-def copy_bandwidth_gb_s():
-    """One-core copy bandwidth (bench/invert_coupled.py's measure)."""
-    source = np.ones(8 * 1024 * 1024)
-    target = np.empty_like(source)
-    best = float("inf")
-    for _ in range(5):
-        started = time.perf_counter()
-        np.copyto(target, source)
-        best = min(best, time.perf_counter() - started)
-    return 2 * source.nbytes / best / 1e9
 
 
 # ----------------------------------------------------------------------------------------------
@@ -130,14 +120,8 @@ def cavity100(grids=(16, 24, 36)):
     for n in grids:
         params = apply_overrides(case.Params(), ["flow.reynolds=100", f"grid.cells={n}"])
         solver = case.build(params, None)
-        previous = solver.velocity
-        while True:
-            report = solver.step()
-            current = solver.velocity
-            rate = max(np.max(np.abs(c - p)) for c, p in zip(current, previous)) / report.dt_s
-            previous = current
-            if rate < params.run.steady_tol_per_s or solver.time_s > params.run.end_time_s:
-                break
+        case.step_to_steady(solver, params)
+        current = solver.velocity
         grid = solver.global_grid
         y = grid.cell_centres_m(1)
         x = grid.cell_centres_m(0)

@@ -123,6 +123,22 @@ def write_profiles(out_dir, profiles, time_s, steps, steady):
 # ----------------------------------------------------------------------------------------------
 # Run
 # ----------------------------------------------------------------------------------------------
+def step_to_steady(solver, params):
+    """Step the solver until max |du/dt| < run.steady_tol_per_s or run.end_time_s; returns
+    (steady, the last max |du/dt| in 1/s).  For scripts that take the case's steady flow without
+    its outputs; `run` does the same step by step under the driver."""
+    previous = solver.velocity
+    while solver.time_s <= params.run.end_time_s:
+        report = solver.step()
+        current = solver.velocity
+        rate_per_s = solver.decomposition.max(max(np.max(np.abs(c - p)) for c, p in zip(current, previous))) \
+            / report.dt_s
+        previous = current
+        if rate_per_s < params.run.steady_tol_per_s:
+            return True, rate_per_s
+    return False, rate_per_s
+
+
 def run(params, out_dir, comm=None, quiet=False):
     """Run to steady state (or run.end_time_s); the summary (summary.json, written by rank 0).
     comm: None, under mpirun all ranks, else one."""

@@ -72,16 +72,11 @@ def test_cavity_re_100_on_24_cells_against_ghia():
     centres.  The series 16^2, 24^2, 36^2 converges to -0.2146 and -0.2520 at observed orders
     2.3 and 2.8 (docs/validation.md); measured here -0.20856 and -0.24418.  Required: within
     0.01 U of Ghia, the slow test's band at Re 100.  About 15 s."""
-    solver = cavity.build(apply_overrides(cavity.Params(), ["flow.reynolds=100", "grid.cells=24"]), None)
-    previous = solver.velocity
-    while True:
-        report = solver.step()
-        current = solver.velocity
-        rate = max(np.max(np.abs(c - p)) for c, p in zip(current, previous)) / report.dt_s
-        previous = current
-        assert solver.time_s < 200.0, "not steady"
-        if rate < 1e-4:      # the case's run.steady_tol_per_s
-            break
+    params = apply_overrides(cavity.Params(), ["flow.reynolds=100", "grid.cells=24"])
+    solver = cavity.build(params, None)
+    steady, rate_per_s = cavity.step_to_steady(solver, params)
+    assert steady, f"not steady by run.end_time_s (max |du/dt| {rate_per_s:.3g} /s)"
+    current = solver.velocity
     centres = (np.arange(24) + 0.5) / 24
     u = np.interp(0.4531, centres, current[0][12, :, 0])
     v = np.interp(0.8047, centres, current[1][:, 12, 0])
