@@ -88,11 +88,11 @@ def test_summary_has_the_figures_users_read(short_run):
     for key in ("simulated_time_s", "wall_time_s", "bed_slope", "discharge_m3s", "water_depth_m",
                 "mean_velocity_m_s", "hydraulic_radius_m", "water_volume_error_m3", "stones_fed", "stones_passed",
                 "stones_in_reach", "abraded_volume_m3", "worn_volume_m3", "fractured_volume_m3", "booked_energy_j",
-                "c_w_m3_per_j", "beta", "centre_share_of_abrasion", "centre_depth_per_passed_sediment_m_per_m3"):
+                "abrasion_coeff_m3_per_j", "acceleration_beta", "centre_share_of_abrasion", "centre_depth_per_passed_sediment_m_per_m3"):
         assert key in summary, key
     assert set(summary["wall_time_split_s"]) >= {"fluid", "dem", "abrasion", "exchange", "output", "feed_and_outflow"}
-    assert summary["simulated_time_s"] >= 0.1 and summary["bed_slope"] == 0.05 and summary["beta"] == 4800.0
-    assert summary["c_w_m3_per_j"] == 1.1e-7 and summary["stones_fed"] > 0
+    assert summary["simulated_time_s"] >= 0.1 and summary["bed_slope"] == 0.05 and summary["acceleration_beta"] == 4800.0
+    assert summary["abrasion_coeff_m3_per_j"] == 1.1e-7 and summary["stones_fed"] > 0
     provenance = summary["provenance"]
     assert provenance["ranks"] == 1 and provenance["libraries"]["yade"] == "2023.02a"
     params = json.loads((out_dir / "params.json").read_text())
@@ -133,8 +133,8 @@ def test_abraded_volume_by_wear_is_c_w_beta_sum_de(short_run):
     out_dir, _ = short_run
     s = _summary(out_dir)
     assert s["lost_energy_j"] > 0, "the stones reached the concrete"
-    assert s["worn_volume_m3"] == pytest.approx(s["c_w_m3_per_j"] * 0.5 * s["beta"] * s["lost_energy_j"], rel=1e-9)
-    assert s["worn_volume_m3"] == pytest.approx(s["c_w_m3_per_j"] * s["booked_energy_j"], rel=1e-12)
+    assert s["worn_volume_m3"] == pytest.approx(s["abrasion_coeff_m3_per_j"] * 0.5 * s["acceleration_beta"] * s["lost_energy_j"], rel=1e-9)
+    assert s["worn_volume_m3"] == pytest.approx(s["abrasion_coeff_m3_per_j"] * s["booked_energy_j"], rel=1e-12)
     assert s["abraded_volume_m3"] == pytest.approx(s["worn_volume_m3"] + s["fractured_volume_m3"], rel=1e-12)
     with h5py.File(out_dir / "run.h5") as run:
         gauges = run["gauges"]
@@ -320,7 +320,7 @@ def test_default_run_wears_the_invert_where_the_gravel_goes(tmp_path):
     assert s["simulated_time_s"] >= 0.3 and s["stones_fed"] > 0
     assert s["abraded_volume_m3"] > 0 and s["worn_through_spheres"] > 0, "measurable abrasion at the defaults"
     assert s["centre_share_of_abrasion"] is not None and 0.0 <= s["centre_share_of_abrasion"] <= 1.0
-    assert s["worn_volume_m3"] == pytest.approx(s["c_w_m3_per_j"] * s["booked_energy_j"], rel=1e-12)
+    assert s["worn_volume_m3"] == pytest.approx(s["abrasion_coeff_m3_per_j"] * s["booked_energy_j"], rel=1e-12)
     assert abs(s["water_volume_error_m3"]) < 1e-12 * s["water_volume_m3"]
     # checkpoints at the default interval (0.1 s): the last two kept, each complete (tests/cases/
     # test_invert_resume.py resumes from them on a shorter run)
