@@ -45,7 +45,7 @@ from coupling.simulation import Simulation, run_on_first_rank
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
 from yade_scripts import gravel as gravel_lib
-from yade_scripts import invert_scene, materials
+from yade_scripts import energy_budget, invert_scene, materials
 from yade_scripts.invert_builder import InvertSection, retire
 from yade_scripts.stream import WaterPull, concrete_frame, stone_frame
 
@@ -149,15 +149,17 @@ class Fragments:
 SERIES_UNITS = {
     "time_s": "s", "max_depth_m": "m", "centre_line_depth_m": "m", "max_layers_worn": "-",
     "worn_volume_m3": "m3", "fractured_volume_m3": "m3", "booked_energy_j": "J",
-    "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m", "centre_line_depth_profile_m": "m"}
+    "worn_through_spheres": "-", "fractured_spheres": "-", "depth_map_m": "m", "centre_line_depth_profile_m": "m",
+    **energy_budget.SERIES_UNITS}
 
 
 class Gauges:
     """What the patch records at each output time: the depth map and its centre line, the worn and
     fractured totals (series.h5), the stones and the concrete (gravel.pvd, concrete.pvd)."""
 
-    def __init__(self, p, engine, stones, length_m, width_m, out_dir):
-        self.engine, self.stones = engine, stones
+    def __init__(self, p, engine, stones, budget, length_m, width_m, out_dir):
+        self.engine, self.stones, self.budget = engine, stones, budget
+        self.energy_times_s, self.energy_records = [], []     # for energy_budget.png
         cell = p.abrasion.map_cell_m
         self.x_edges = np.linspace(0.0, length_m, max(1, round(length_m / cell)) + 1)
         self.y_edges = np.linspace(0.0, width_m, max(1, round(width_m / cell)) + 1)
@@ -172,7 +174,10 @@ class Gauges:
         engine = self.engine
         depth = engine.abrasion_depth_m(self.x_edges, self.y_edges)
         s = engine.summary()
-        self.series.append(time_s=time_s, max_depth_m=depth.max(), centre_line_depth_m=depth[:, self.centre_row].mean(),
+        energy = energy_budget.series_record(self.budget.budget()[0])
+        self.energy_times_s.append(time_s)
+        self.energy_records.append(energy)
+        self.series.append(**energy, time_s=time_s, max_depth_m=depth.max(), centre_line_depth_m=depth[:, self.centre_row].mean(),
                            max_layers_worn=self.layers_worn(), worn_volume_m3=s["worn_volume_m3"],
                            fractured_volume_m3=s["fractured_volume_m3"], booked_energy_j=s["booked_energy_j"],
                            worn_through_spheres=s["worn_through_spheres"], fractured_spheres=s["fractured_spheres"],
@@ -198,13 +203,14 @@ class Gauges:
 # Run
 # ----------------------------------------------------------------------------------------------
 class DemBlock:
-    """The driver's step: DEM steps (YADE's, then the abrasion engine's and the water's pull on the
-    step just taken) up to the next output time or the end, the fragments' drift every 100 steps."""
+    """The driver's step: DEM steps (YADE's, the energy budget's booking of it, then the abrasion
+    engine's and the water's pull on the step just taken) up to the next output time or the end,
+    the fragments' drift every 100 steps."""
 
     FRAGMENT_PERIOD_STEPS = 100
 
-    def __init__(self, engine, pull, fragments, output_interval_s, end_time_s):
-        self.engine, self.pull, self.fragments = engine, pull, fragments
+    def __init__(self, engine, pull, fragments, budget, output_interval_s, end_time_s):
+        self.engine, self.pull, self.fragments, self.budget = engine, pull, fragments, budget
         self.output_interval_s, self.end_time_s = output_interval_s, end_time_s
         self.next_output_s = output_interval_s
 
@@ -213,10 +219,12 @@ class DemBlock:
         target_s = min(self.next_output_s, self.end_time_s) * (1 - 1e-12)
         while O.time < target_s:
             O.step()
+            self.budget.step()
             self.engine.step()
             self.pull.step()
             if O.iter % self.FRAGMENT_PERIOD_STEPS == 0:
                 self.fragments.update()
+            self.budget.after_changes()
         while self.next_output_s <= O.time * (1 + 1e-12) + 1e-15:
             self.next_output_s += self.output_interval_s
         return O.time
@@ -229,7 +237,8 @@ def main(argv):
     with sim.timed("setup"):
         engine, stones, pull, length, width = build_scene(p, rng)
         fragments = Fragments(engine, pull, length, p.concrete.density_kg_m3)
-        gauges = Gauges(p, engine, stones, length, width, out_dir)
+        budget = energy_budget.EnergyBudget(engine, stones)
+        gauges = Gauges(p, engine, stones, budget, length, width, out_dir)
     invert = engine.invert
     print(f"wear_strip: {length:g} m x {width:g} m patch, {len(invert.ids)} concrete spheres "
           f"({int(invert.dynamic.sum())} dynamic), {len(invert.bond_pairs)} bonds; {len(stones)} stones; "
@@ -247,7 +256,7 @@ def main(argv):
             sim.stop("the wear reached the bottom of the modelled concrete (raise strip.layers to go on)")
             print(f"wear_strip: stopping at {time_s:.3f} s: {sim.stopped}", flush=True)
 
-    step = DemBlock(engine, pull, fragments, p.run.output_interval_s, p.run.end_time_s)
+    step = DemBlock(engine, pull, fragments, budget, p.run.output_interval_s, p.run.end_time_s)
 
     def timed_step():
         with sim.timed("dem"):
@@ -259,6 +268,9 @@ def main(argv):
     if gauges.time_s != sim.time_s:      # an end between two output times
         record(sim.time_s)
     gauges.close()
+    energy, energy_terms = budget.budget()
+    energy_budget.write_budget(out_dir, energy)
+    energy_budget.plot_budget(out_dir / "energy_budget.png", gauges.energy_times_s, gauges.energy_records)
 
     s = engine.summary()
     depth = gauges.depth_m
@@ -277,6 +289,8 @@ def main(argv):
         "centre_line_depth_profile_m": depth[:, gauges.centre_row].tolist(),
         "max_layers_worn": gauges.layers_worn(),
         "energy_budget_j": invert_scene.energy_budget_j(engine),
+        "energy_terms_j": energy_terms,
+        "energy_residual_over_work_in": energy["residual_j"] / energy["work_in_j"] if energy["work_in_j"] else None,
     })
     print(f"wear_strip: done. {sim.time_s:.3f} s simulated in {O.iter} DEM steps, wall {summary['wall_time_s']:.0f} s; "
           f"max depth {1e3 * summary['max_depth_m']:.1f} mm ({summary['max_layers_worn']} layers worn), "
