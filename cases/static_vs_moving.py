@@ -22,7 +22,10 @@ Run (about 10 s on one core):
 It runs under the driver (coupling/simulation.py), one phase per step.  Output in DIR: params.json
 and summary.json (both with the run's provenance) = {settle, static, moving: {abraded_volume_m3,
 lost_energy_j (what the contacts lost, raw), booked_energy_j (half beta times that, on the
-concrete), simulated_time_s}, dem_steps, c_w_m3_per_j, beta, and the driver's figures}.
+concrete), simulated_time_s}, dem_steps, c_w_m3_per_j, beta, energy_terms_j, and the driver's
+figures}; the mechanical energy budget of the whole run (yade_scripts/energy_budget.py, the
+launch of the moving phase counted as work in): energy_budget.json, energy_budget.png, and its
+terms every `RECORD_PERIOD_STEPS` DEM steps in series.h5.
 """
 from yade_scripts.launcher import leave_yade_launcher
 
@@ -33,14 +36,15 @@ import math
 import sys
 
 import numpy as np
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O, utils
 
 from coupling.case import parse_case_args, require, require_positive
 from coupling.simulation import Simulation, run_on_first_rank
-from yade_scripts import abrasion, gravel, materials
+from coupling.timeseries import TimeSeriesFile
+from yade_scripts import abrasion, energy_budget, gravel, materials
 from yade_scripts.invert_builder import InvertSection, build_invert
 from fluid.constants import GRAVITY_M_S2
 
@@ -149,23 +153,40 @@ class Phases:
     run.moving_speed_m_s along x.  After the moving phase it stops the run: the phases are counted
     in DEM steps, and end_time_s (their end at the present DEM step) only sizes the progress line."""
 
-    def __init__(self, p, engine, stones, stop):
+    RECORD_PERIOD_STEPS = 200     # the energy budget's records (series.h5, energy_budget.png)
+
+    def __init__(self, p, engine, stones, stop, series):
         self.engine, self.stones, self.speed_m_s, self.stop = engine, stones, p.run.moving_speed_m_s, stop
         self.plan = [("settle", p.run.settle_steps), ("static", p.run.phase_steps), ("moving", p.run.phase_steps)]
         self.booked = {}
         self.end_time_s = O.time + O.dt * sum(n for _, n in self.plan)
+        self.budget = energy_budget.EnergyBudget(engine, stones)
+        self.series = series
+        self.energy_times_s, self.energy_records = [], []
+        self.record()
+
+    def record(self):
+        energy = energy_budget.series_record(self.budget.budget()[0])
+        self.energy_times_s.append(O.time)
+        self.energy_records.append(energy)
+        self.series.append(time_s=O.time, **energy)
 
     def __call__(self):
         name, n_steps = self.plan[len(self.booked)]
         if name == "moving":
             for stone_id in self.stones:
                 O.bodies[stone_id].state.vel = (self.speed_m_s, 0.0, 0.0)
+            self.budget.after_changes()      # the launch: kinetic energy imposed, work in
         engine = self.engine
         before = (engine.lost_energy_j, engine.booked_energy_total_j(), engine.abraded_volume_m3())
         t0 = O.time
-        for _ in range(n_steps):
+        for n in range(n_steps):
             O.step()
+            self.budget.step()
             engine.step()
+            self.budget.after_changes()
+            if (n + 1) % self.RECORD_PERIOD_STEPS == 0 or n + 1 == n_steps:
+                self.record()
         self.booked[name] = dict(
             lost_energy_j=engine.lost_energy_j - before[0], booked_energy_j=engine.booked_energy_total_j() - before[1],
             abraded_volume_m3=engine.abraded_volume_m3() - before[2], simulated_time_s=O.time - t0)
@@ -183,15 +204,21 @@ def main(argv):
     sim = Simulation("static_vs_moving", p, out_dir)
     with sim.timed("setup"):
         engine, stones = build(p)
-    phases = Phases(p, engine, stones, sim.stop)
+    series = TimeSeriesFile(out_dir / "series.h5", parameters=asdict(p),
+                            units={"time_s": "s", **energy_budget.SERIES_UNITS})
+    phases = Phases(p, engine, stones, sim.stop, series)
 
     def timed_phase():
         with sim.timed("dem"):
             return phases()
 
     sim.run(timed_phase, phases.end_time_s, progress=phases.progress)
+    series.close()
+    energy, energy_terms = phases.budget.budget()
+    energy_budget.write_budget(out_dir, energy)
+    energy_budget.plot_budget(out_dir / "energy_budget.png", phases.energy_times_s, phases.energy_records)
     summary = sim.finish(dict(phases.booked, dem_steps=O.iter, c_w_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
-                              beta=p.abrasion.acceleration_beta))
+                              beta=p.abrasion.acceleration_beta, energy_terms_j=energy_terms))
     print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}, indent=2))
 
 

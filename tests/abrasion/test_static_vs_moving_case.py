@@ -29,6 +29,13 @@ def test_case_writes_a_summary_where_only_moving_gravel_abrades(tmp_path):
     assert abs(static["abraded_volume_m3"]) < 1e-4 * moving["abraded_volume_m3"]
     assert summary["stopped"] == "settle, static and moving phases done" and summary["dem_steps"] == 3 * 4000
     assert json.loads((tmp_path / "params.json").read_text())["provenance"] == summary["provenance"]
+    # the energy budget of the whole run closes to 1e-6 of the work in (the bound; measured
+    # 1e-13: round-off), with the moving phase's launch counted as work in
+    budget = json.loads((tmp_path / "energy_budget.json").read_text())
+    assert set(budget) == {"work_in_j", "kinetic_potential_change_j", "dissipated_j", "residual_j"}
+    assert abs(budget["residual_j"]) <= 1e-6 * abs(budget["work_in_j"]) and budget["work_in_j"] > 0
+    assert budget["dissipated_j"]["stone_concrete_j"] > 0 and summary["energy_terms_j"]["imposed_j"] != 0
+    assert (tmp_path / "energy_budget.png").exists() and (tmp_path / "series.h5").exists()
 
 
 def test_under_mpirun_rank_0_runs_it_alone(tmp_path):

@@ -1,5 +1,5 @@
-"""cases/wear_strip.py end to end: its outputs, eq. 1 with nothing excluded, and (slow) the default run
-wearing through three sphere layers at the most-hit place."""
+"""cases/wear_strip.py end to end: its outputs, eq. 1 with nothing excluded, the energy budget closing
+(at the defaults too), and (slow) the default run wearing through three sphere layers at the most-hit place."""
 import json
 import os
 import subprocess
@@ -8,6 +8,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+
+from yade_scripts.energy_budget import DISSIPATED_KEYS
 
 REPO = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ, OMP_NUM_THREADS="1")
@@ -41,6 +43,30 @@ def _check_outputs(out_dir, summary):
         assert (series["depth_map_m"][-1] * area).sum() == pytest.approx(
             summary["worn_volume_m3"] + summary["fractured_volume_m3"], rel=1e-9)
     assert (out_dir / "concrete.pvd").exists() and (out_dir / "gravel.pvd").exists()
+    _check_energy_budget(out_dir, summary)
+
+
+def _check_energy_budget(out_dir, summary):
+    """energy_budget.json has exactly the promised keys, and the budget closes to 1e-6 of the work in
+    (the issue's bound; the accounting is exact for the leapfrog, so what is left is round-off,
+    measured 1e-14 of the work in); series.h5 holds the same terms over time; the plot is there."""
+    budget = json.loads((out_dir / "energy_budget.json").read_text())
+    assert set(budget) == {"work_in_j", "kinetic_potential_change_j", "dissipated_j", "residual_j"}
+    assert set(budget["dissipated_j"]) == set(DISSIPATED_KEYS)
+    assert budget["work_in_j"] > 0
+    assert abs(budget["residual_j"]) <= 1e-6 * budget["work_in_j"]
+    assert budget["residual_j"] == pytest.approx(
+        budget["work_in_j"] - budget["kinetic_potential_change_j"] - sum(budget["dissipated_j"].values()), abs=1e-12)
+    terms = summary["energy_terms_j"]
+    assert budget["work_in_j"] == pytest.approx(terms["gravity_j"] + terms["water_j"] + terms["imposed_j"], rel=1e-12)
+    assert terms["gravity_j"] > 0 and terms["water_j"] != 0
+    assert budget["dissipated_j"]["stone_concrete_j"] > 0 and budget["dissipated_j"]["lattice_damping_j"] > 0
+    with h5py.File(out_dir / "series.h5") as series:
+        assert series["energy_residual_j"].attrs["units"] == "J"
+        assert series["energy_work_in_j"][-1] == pytest.approx(budget["work_in_j"], rel=1e-12)
+        assert series["energy_stone_concrete_j"][-1] == pytest.approx(budget["dissipated_j"]["stone_concrete_j"], rel=1e-12)
+        assert np.all(np.abs(series["energy_residual_j"][:]) <= 1e-6 * np.abs(series["energy_work_in_j"][:]) + 1e-15)
+    assert (out_dir / "energy_budget.png").stat().st_size > 0
 
 
 SMALL_PATCH = ("strip.length_m=0.3", "strip.width_m=0.2", "run.end_time_s=0.25", "stream.stone_volume_per_bed_area_m=0.01")
@@ -64,6 +90,20 @@ def test_wear_strip_stops_when_the_wear_reaches_the_lowest_layer(tmp_path):
     _check_outputs(out_dir, summary)
     assert summary["stopped"].startswith("the wear reached the bottom of the modelled concrete")
     assert summary["simulated_time_s"] < 0.2 and summary["max_layers_worn"] == 3
+
+
+def test_energy_budget_closes_at_the_default_parameters(tmp_path):
+    """The case at its defaults but only 0.15 s long (about 5700 DEM steps, 2 minutes on one core):
+    the stones have landed, worn spheres through and broken fragments off (measured: 56 worn
+    through, 13 fractured), so every kind of term is at work, and the budget closes to 1e-6 of the
+    work in."""
+    out_dir = tmp_path / "run"
+    summary = _run(out_dir, "run.end_time_s=0.15")
+    _check_outputs(out_dir, summary)
+    assert summary["worn_through_spheres"] > 0 and summary["fractured_spheres"] > 0
+    dissipated = json.loads((out_dir / "energy_budget.json").read_text())["dissipated_j"]
+    assert dissipated["fragment_concrete_j"] > 0 and dissipated["carried_out_j"] > 0
+    assert dissipated["concrete_concrete_j"] != 0 and dissipated["clump_rotation_integrator_j"] != 0
 
 
 @pytest.mark.slow
