@@ -78,6 +78,21 @@ def main():
     print(f"  budget / (YADE + abrasion + pull) {budget_ms / (per_step['yade_step'] + per_step['abrasion_and_pull']):.2f}")
     print(f"  of which the concrete spheres' per-body reads: {per_step['budget_concrete'] / budget_ms:.0%}")
     print(f"  residual {result['residual_j']:.3e} J of work in {result['work_in_j']:.4f} J")
+    # the alternative: per-contact reads of every real interaction (bonds included), what a
+    # per-contact work needs (force, contact point, periodic shift), timed over 10 passes
+    t0 = clock()
+    for _ in range(10):
+        count = 0
+        for I in O.interactions:
+            if I.isReal:
+                phys = I.phys
+                (phys.normalForce + phys.shearForce).__getinitargs__()
+                I.geom.contactPoint.__getinitargs__()
+                I.cellDist.__getinitargs__()
+                count += 1
+    per_pass = 1e3 * (clock() - t0) / 10
+    print(f"  per-contact reads of all {count} real interactions: {per_pass:.2f} ms per pass = "
+          f"{per_pass / per_step['yade_step']:.1f} x the YADE step")
 
 
 if __name__ == "__main__":

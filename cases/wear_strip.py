@@ -26,7 +26,10 @@ output time.  Output in DIR: params.json (with the run's provenance); series.h5 
 units: maximum and centre-line depth, worn and fractured volume, the plan-view depth map on
 map_cell_m cells and the depth along the centre line); gravel.pvd and concrete.pvd (ParaView:
 Point Gaussian scaled by radius_m; the concrete carries gamma_f); summary.json (`stopped` says
-whether the end time or the lowest layer ended the run).
+whether the end time or the lowest layer ended the run); energy_budget.json and energy_budget.png,
+the mechanical energy budget of the run, exact for the leapfrog (yade_scripts/energy_budget.py,
+docs/energy.md), whose terms series.h5 also holds at every output time.  The budget about doubles
+the cost of a DEM step (bench/energy_budget_cost.py).
 """
 from yade_scripts.launcher import leave_yade_launcher
 
