@@ -59,8 +59,6 @@ and dissipated follows this definition of the stored energy; the total does not 
 Call order per DEM step: O.step(); budget.step(); then the abrasion engine, the water pull, any
 code that adds, removes or changes bodies; then budget.after_changes().
 """
-import math
-
 import numpy as np
 
 from yade import O as _O
@@ -128,8 +126,9 @@ class EnergyBudget:
 
     stone_ids: the stones' bodies (clumps or lone spheres); fragments are taken from the engine as
     it releases them.  engine None: no invert (stones alone, on walls or in free flight).
-    NewtonIntegrator.densityScaling must be off (YADE's default; not modelled).  Construct it once the scene is built (before the first step of the span
-    the budget covers); it reads the starting energies then."""
+    NewtonIntegrator.densityScaling must be off (YADE's default; not modelled).  Construct it once
+    the scene is built, before the first step of the span the budget covers: it reads the starting
+    energies then."""
 
     def __init__(self, engine, stone_ids, omega=None):
         self._O = omega if omega is not None else _O

@@ -61,6 +61,9 @@ def _check_energy_budget(out_dir, summary):
     assert budget["work_in_j"] == pytest.approx(terms["gravity_j"] + terms["water_j"] + terms["imposed_j"], rel=1e-12)
     assert terms["gravity_j"] > 0 and terms["water_j"] != 0
     assert budget["dissipated_j"]["stone_concrete_j"] > 0 and budget["dissipated_j"]["lattice_damping_j"] > 0
+    # the budget's model of the integrator (damping included) reproduces every dynamic concrete
+    # sphere's velocity update to round-off (velocities here are below ~1 m/s; measured 3e-17 m/s)
+    assert terms["max_velocity_mismatch_m_s"] < 1e-12
     with h5py.File(out_dir / "series.h5") as series:
         assert series["energy_residual_j"].attrs["units"] == "J"
         assert series["energy_work_in_j"][-1] == pytest.approx(budget["work_in_j"], rel=1e-12)

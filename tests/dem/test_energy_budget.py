@@ -91,8 +91,10 @@ def test_a_sphere_launched_sliding_on_a_plane_loses_two_sevenths_of_its_energy_t
     assert terms["imposed_j"] == pytest.approx(launch_j, rel=1e-12)
     assert state.vel[0] == pytest.approx(5.0 / 7.0 * v0, rel=1e-3)
     friction_j = result["dissipated_j"]["other_contacts_j"]       # the sphere-wall contact
-    # 1e-3: the slip ends within one step, at a slip velocity of at most (7/2) mu g dt = 2e-4 m/s,
-    # so the rolling speed is 5/7 v0 to about 1e-4 relative and the loss to about 3e-4; the shear
-    # spring's stored energy at the end, (mu m g)^2 / (2 k_s) ~ 3e-7 J, is 2e-5 of the loss
-    assert friction_j == pytest.approx(2.0 / 7.0 * launch_j, rel=1e-3)
+    # 1e-4: what the rigid-body answer leaves out is the shear spring: once the slip stops it holds
+    # up to (mu m g)^2 / (2 k_s) (measured 4.4e-7 J, 3.5e-5 of the loss) and trades energy with the
+    # sphere's motion as it rings (which is why the speed is 5/7 v0 only to 2e-4, measured); the
+    # slip ends within one step, at a slip speed below (7/2) mu g dt = 2e-4 m/s, so the loss's
+    # timing error is below mu m g x 2e-4 m/s x dt = 1e-9 J.  Measured: 4.5e-6 off 2/7.
+    assert friction_j == pytest.approx(2.0 / 7.0 * launch_j, rel=1e-4)
     assert abs(result["residual_j"]) <= 1e-9 * launch_j
