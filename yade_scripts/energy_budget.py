@@ -420,10 +420,10 @@ class EnergyBudget:
         d_elastic = {k: elastic[k] - self.elastic_start_j[k] for k in PAIR_KEYS}
         work = dict(self.pair_work_j)
         work["concrete_concrete_j"] += self.concrete_contact_work_j - self.movers_on_concrete_work_j
-        dissipated = {k: -work[k] - d_elastic[k] for k in PAIR_KEYS}
-        dissipated.update(lattice_damping_j=-self.damping_work_j,
-                          clump_rotation_integrator_j=-self.rotation_integrator_j,
-                          carried_out_j=self.carried_out_j, released_in_j=-self.released_in_j)
+        dissipated = {k: 0.0 - work[k] - d_elastic[k] for k in PAIR_KEYS}      # 0.0 - : no -0.0 in the json
+        dissipated.update(lattice_damping_j=0.0 - self.damping_work_j,
+                          clump_rotation_integrator_j=0.0 - self.rotation_integrator_j,
+                          carried_out_j=self.carried_out_j, released_in_j=0.0 - self.released_in_j)
         work_in = sum(self.work_j.values())
         change = (kinetic - self.kinetic_start_j) + sum(d_elastic.values())
         residual = work_in - change - sum(dissipated.values())
