@@ -41,15 +41,15 @@ x_i,n the centre at step n of the body (clump) the sphere belongs to, s the peri
 id2's image, wbar the mean omega of a sphere or J_n^-1 Lbar of a clump.
 
 How it is measured.  After each O.step (`step`), before anything changes the scene:
-- the moving stones and fragments (few): state, force, torque and water force per body, and every
+- the moving stones and fragments (few): state and water force per body, and every
   contact of their spheres per contact (force, contact point, periodic shift): the contacts' work
   by pair type (stone-stone, stone-concrete, fragment-concrete, stone-fragment, ...) on both sides;
 - the dynamic concrete spheres (many), per body, never per bond: velocity, angular velocity,
   force and torque, and from them the work of gravity and the holding force, the damping's work
   (the integrator's formula above), and the work of all contact forces on the concrete; the bonds'
   and concrete-concrete contacts' work is that less what the moving bodies' contacts did on the
-  concrete side.  Reading the bonds themselves every step costs several times the DEM step;
-  the per-body route costs one set of reads per dynamic sphere (docs/energy.md gives the numbers).
+  concrete side.  Reading every bond every step costs 1.5-4.3 times the DEM step in reads alone;
+  the per-body route costs about one DEM step (docs/energy.md gives the numbers).
 The stored elastic energy, 1/2 k_n u_n^2 + 1/2 |F_s|^2 / k_s per contact (1/2 |F_n|^2 / k_n for a
 bond), is read only when a record is taken; each pair type's dissipation is minus its work minus
 the change of its stored energy, so the energy lost with a contact that ends (a bond that breaks,
