@@ -20,7 +20,7 @@ def _run(out_dir, *overrides):
     done = subprocess.run(["/usr/bin/python3", "cases/wear_strip.py", *args, "--out", str(out_dir)], cwd=REPO,
                           env=ENV, capture_output=True, text=True, timeout=3600)   # a guard against a hang: the
     # default 1 s run books its energy budget every step, which about doubles its DEM time (measured
-    # 0.75 s simulated in 30 min on the shared 2-core machine)
+    # 32 min on the shared 2-core machine, load average 2.5-3)
     assert done.returncode == 0, done.stdout + done.stderr
     return json.loads((out_dir / "summary.json").read_text())
 
