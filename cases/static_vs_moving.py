@@ -22,7 +22,7 @@ Run (about 10 s on one core):
 It runs under the driver (coupling/simulation.py), one phase per step.  Output in DIR: params.json
 and summary.json (both with the run's provenance) = {settle, static, moving: {abraded_volume_m3,
 lost_energy_j (what the contacts lost, raw), booked_energy_j (half beta times that, on the
-concrete), simulated_time_s}, dem_steps, c_w_m3_per_j, beta, energy_terms_j, and the driver's
+concrete), simulated_time_s}, dem_steps, abrasion_coeff_m3_per_j, acceleration_beta, energy_terms_j, and the driver's
 figures}; the mechanical energy budget of the whole run (yade_scripts/energy_budget.py, the
 launch of the moving phase counted as work in): energy_budget.json, energy_budget.png, and its
 terms every `RECORD_PERIOD_STEPS` DEM steps in series.h5.
@@ -217,8 +217,8 @@ def main(argv):
     energy, energy_terms = phases.budget.budget()
     energy_budget.write_budget(out_dir, energy)
     energy_budget.plot_budget(out_dir / "energy_budget.png", phases.energy_times_s, phases.energy_records)
-    summary = sim.finish(dict(phases.booked, dem_steps=O.iter, c_w_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
-                              beta=p.abrasion.acceleration_beta, energy_terms_j=energy_terms))
+    summary = sim.finish(dict(phases.booked, dem_steps=O.iter, abrasion_coeff_m3_per_j=p.abrasion.abrasion_coeff_m3_per_j,
+                              acceleration_beta=p.abrasion.acceleration_beta, energy_terms_j=energy_terms))
     print(json.dumps({key: value for key, value in summary.items() if key != "provenance"}, indent=2))
 
 

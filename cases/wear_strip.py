@@ -45,7 +45,7 @@ import yade_scripts  # noqa: F401  (OMP_NUM_THREADS before yade)
 from yade import O
 
 from coupling.case import parse_case_args, require, require_positive
-from coupling.simulation import Simulation, run_on_first_rank
+from coupling.simulation import GuardError, Simulation, run_on_first_rank
 from coupling.timeseries import TimeSeriesFile
 from coupling.vtk_output import VtuSeries
 from yade_scripts import gravel as gravel_lib
@@ -229,6 +229,8 @@ class DemBlock:
             if O.iter % self.FRAGMENT_PERIOD_STEPS == 0:
                 self.fragments.update()
             self.budget.after_changes()
+            if self.engine.integrity_problem:
+                raise GuardError(f"DEM step {O.iter}, t = {O.time:.6g} s: {self.engine.integrity_problem}")
         while self.next_output_s <= O.time * (1 + 1e-12) + 1e-15:
             self.next_output_s += self.output_interval_s
         return O.time
@@ -280,8 +282,8 @@ def main(argv):
     depth = gauges.depth_m
     summary = sim.finish({
         "dem_steps": O.iter,
-        "sphere_diameter_m": p.concrete.sphere_diameter_m, "beta": p.abrasion.acceleration_beta,
-        "c_w_m3_per_j": p.abrasion.abrasion_coeff_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,
+        "sphere_diameter_m": p.concrete.sphere_diameter_m, "acceleration_beta": p.abrasion.acceleration_beta,
+        "abrasion_coeff_m3_per_j": p.abrasion.abrasion_coeff_m3_per_j, "sigma_t0_pa": p.concrete.sigma_t0_pa,
         "stones": len(stones), "concrete_spheres": len(invert.ids),
         "lost_energy_j": s["lost_energy_j"], "booked_energy_j": s["booked_energy_j"],
         "excluded_energy_j": s["excluded_energy_j"],

@@ -15,7 +15,7 @@ def test_case_writes_a_summary_where_only_moving_gravel_abrades(tmp_path):
     subprocess.run([sys.executable, os.path.join(ROOT, "cases", "static_vs_moving.py"), "--out", str(tmp_path)],
                    check=True, env=env, cwd=ROOT, capture_output=True, timeout=600)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["c_w_m3_per_j"] == 1.1e-7 and summary["beta"] == 4800.0
+    assert summary["abrasion_coeff_m3_per_j"] == 1.1e-7 and summary["acceleration_beta"] == 4800.0
     settle, static, moving = summary["settle"], summary["static"], summary["moving"]
     assert static["simulated_time_s"] == pytest.approx(moving["simulated_time_s"], rel=1e-9) and static["simulated_time_s"] > 0
     # Measured: the landing books 75 J; at rest -1.1e-6 J (the lattice's residual ringing, of
@@ -23,8 +23,8 @@ def test_case_writes_a_summary_where_only_moving_gravel_abrades(tmp_path):
     # for another settling history without letting a growing static booking pass.
     assert settle["booked_energy_j"] > 0
     assert moving["booked_energy_j"] > 10.0
-    assert moving["booked_energy_j"] == 0.5 * summary["beta"] * moving["lost_energy_j"] or \
-        abs(moving["booked_energy_j"] / (0.5 * summary["beta"] * moving["lost_energy_j"]) - 1) < 1e-12
+    assert moving["booked_energy_j"] == 0.5 * summary["acceleration_beta"] * moving["lost_energy_j"] or \
+        abs(moving["booked_energy_j"] / (0.5 * summary["acceleration_beta"] * moving["lost_energy_j"]) - 1) < 1e-12
     assert abs(static["booked_energy_j"]) < 1e-4 * moving["booked_energy_j"]
     assert abs(static["abraded_volume_m3"]) < 1e-4 * moving["abraded_volume_m3"]
     assert summary["stopped"] == "settle, static and moving phases done" and summary["dem_steps"] == 3 * 4000

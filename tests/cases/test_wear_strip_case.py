@@ -26,14 +26,14 @@ def _run(out_dir, *overrides):
 
 
 def _check_outputs(out_dir, summary):
-    for key in ("sphere_diameter_m", "beta", "c_w_m3_per_j", "booked_energy_j", "excluded_energy_j", "worn_volume_m3",
+    for key in ("sphere_diameter_m", "acceleration_beta", "abrasion_coeff_m3_per_j", "booked_energy_j", "excluded_energy_j", "worn_volume_m3",
                 "fractured_volume_m3", "worn_through_spheres", "fractured_spheres", "max_depth_m", "centre_line_depth_m"):
         assert key in summary, key
     assert summary["excluded_energy_j"] == 0.0
     # eq. 1: the volume worn is C_w times the booked energy (round-off), and the booked energy is half
     # beta times what the contacts lost
-    assert summary["worn_volume_m3"] == pytest.approx(summary["c_w_m3_per_j"] * summary["booked_energy_j"], rel=1e-12)
-    assert summary["booked_energy_j"] == pytest.approx(0.5 * summary["beta"] * summary["lost_energy_j"], rel=1e-12)
+    assert summary["worn_volume_m3"] == pytest.approx(summary["abrasion_coeff_m3_per_j"] * summary["booked_energy_j"], rel=1e-12)
+    assert summary["booked_energy_j"] == pytest.approx(0.5 * summary["acceleration_beta"] * summary["lost_energy_j"], rel=1e-12)
     budget = summary["energy_budget_j"]
     assert budget["booked_on_concrete_j"] == summary["booked_energy_j"] and "yade_nonviscDamp" in budget
     with h5py.File(out_dir / "series.h5") as series:
@@ -118,6 +118,6 @@ def test_default_wear_strip_wears_through_three_layers(tmp_path):
     out_dir = tmp_path / "run"
     summary = _run(out_dir)
     _check_outputs(out_dir, summary)
-    assert summary["beta"] == 4800.0 and summary["c_w_m3_per_j"] == 1.1e-7 and summary["sigma_t0_pa"] == 2.7e6
+    assert summary["acceleration_beta"] == 4800.0 and summary["abrasion_coeff_m3_per_j"] == 1.1e-7 and summary["sigma_t0_pa"] == 2.7e6
     assert summary["max_layers_worn"] >= 3
     assert summary["worn_through_spheres"] > 0
