@@ -17,8 +17,8 @@ The acceleration factor is the paper's 4800 (33.3 h of the experiment in 25 s); 
 place loses three sphere layers in well under the default run.  The run stops early, saying so, if
 the wear reaches the lowest layer (the bottom of the concrete modelled).
 
-Run (about 15 minutes on one core of this 2-core machine, an estimate: 7 minutes were measured before
-the energy budget, which about doubles a DEM step; it stops once the wear reaches the lowest layer):
+Run (about 7 minutes on one core of this 2-core machine, the energy budget included; it stops once
+the wear reaches the lowest layer):
     yade -x cases/wear_strip.py [--set key=value ...] [--out DIR]
     /usr/bin/python3 cases/wear_strip.py --help            (every parameter and its default)
     mpirun -n N /usr/bin/python3 cases/wear_strip.py ...   (DEM only: rank 0 runs it, the others wait asleep)
