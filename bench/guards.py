@@ -7,7 +7,8 @@ first batch of stones) and times, each as the median of repeated calls:
 - the fluid's guards in one step: the finiteness of the velocity divergence before each of the
   two projections and of u, phi and p after the step (`all_finite`, one pass each); the CFL limit
   is the time step's own computation, not an extra cost;
-- the bodies' guard (`Traffic.update`'s check): every body's position read and tested;
+- the bodies' guard, `Traffic.update` (every body's position read and tested, with the passed
+  volumes it books on the way);
 - the water balance (at every record, not every step): the water volume summed;
 - the bond-integrity guard, which runs only when the full bond check finds a broken bond, with a
   realistic loaded set (the spheres of the default run's most-worn metre);
@@ -69,20 +70,11 @@ def main():
         traffic.enter(fed)
         for clump_id in fed:                          # spread along the reach, out of the feed zone
             x, y, z = O.bodies[clump_id].state.pos
-            O.bodies[clump_id].state.pos = (x + 0.06 * len(traffic.stones), y, z)
+            O.bodies[clump_id].state.pos = (x + 0.05 * len(traffic.stones), y, z)
         O.step()
     body_ids = list(dem.body_ids)
 
-    def bodies_guard():
-        problem = engine.integrity_problem
-        for body_id in body_ids:
-            x, _, z = O.bodies[body_id].state.pos
-            if not (np.isfinite(x) and np.isfinite(z)):
-                problem = "not finite"
-            elif x < -0.5 or z < -1.0:
-                problem = "left"
-        return problem
-    bodies_us = median_us(bodies_guard, 2000)
+    bodies_us = median_us(traffic.update, 2000)    # the check with the traffic's own bookkeeping
     water_us = median_us(lambda: float(fluid.phi.sum()) * grid.cell_volume_m3, 200)
     top = centres[:, 2] > centres[:, 2].max() - 2.5 * radius
     engine.booked_energy_j[top] = 1.0                  # the top layers loaded, as after the default run
@@ -106,7 +98,7 @@ def main():
     print("| guard | when | us | share of a coupled step |")
     print("| --- | --- | --- | --- |")
     for name, when, us in (("fluid: finite divergence (x2), u, phi, p", "every step", fluid_guards_us),
-                           ("bodies: finite, inside the domain", "every step", bodies_us),
+                           ("bodies: finite, inside the domain (Traffic.update)", "every step", bodies_us),
                            ("water balance", "every record", water_us),
                            ("bond integrity (40 broken bonds)", "full check with a break", integrity_us)):
         print(f"| {name} | {when} | {us:.1f} | {100 * us / coupled_us:.3f} % |")

@@ -598,9 +598,9 @@ def run(p, out_dir, case_name="invert", comm=None, quiet=False, resume=False):
         """The case's parts of a checkpoint (every rank calls it): fluid, YADE scene, the rest.  After a
         scheduled one the run goes on from the scene it saved, as a resumed run does: a scene continued
         after O.load departs from the one continued in memory at round-off once new contacts form
-        (docs/yade.md), and impacts amplify it.  So a run resumed from a scheduled checkpoint is the uninterrupted one bit for bit
-        (one rank, one thread); one resumed from another (wall time, a signal) is the same physics from
-        there on, not the same trajectory."""
+        (docs/yade.md), and impacts amplify it.  So a run resumed from a scheduled checkpoint is the
+        uninterrupted one bit for bit (one rank, one thread); one resumed from another (wall time, a
+        signal) is the same physics from there on, not the same trajectory."""
         nonlocal engine, dem
         save_state(folder / "fluid.h5", fluid)
         if not rank0:

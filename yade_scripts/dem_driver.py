@@ -6,8 +6,8 @@ more than the DEM steps themselves for small scenes.  The step size is set to ex
 duration_s / n_steps, so the DEM clock ends where the fluid's does.
 
 Bodies enter (stones fed, fragments released) and leave (the outflow) between coupling steps with
-`add_bodies` / `remove_bodies`; `geometry_version` is new after each change (unique in the process), so that the loop and
-the ranks re-read the member geometry only when it changed.
+`add_bodies` / `remove_bodies`; `geometry_version` is new after each change (unique in the
+process), so that the loop and the ranks re-read the member geometry only when it changed.
 """
 import itertools
 import math
