@@ -268,8 +268,10 @@ def test_bond_broken_far_from_any_stone_sets_the_integrity_guard():
     assert eng.summary()["bonds_broken_by_load"] > 0
     assert eng.integrity_problem is not None
     assert f"spheres {k} and " in eng.integrity_problem or f"and {k} at" in eng.integrity_problem
-    c = inv.centres_m[k]
-    assert f"x, y, z) = ({c[0]:.3f}" in eng.integrity_problem or "x, y, z) = (" in eng.integrity_problem
+    place = eng.integrity_problem.split("(x, y, z) = (")[1].split(")")[0]
+    # the place named is the first broken bond's midpoint: half a sphere spacing from the kicked one
+    assert np.linalg.norm(np.array([float(v) for v in place.split(",")]) - inv.centres_m[k]) == \
+        pytest.approx(scenes.R_C, abs=1e-3)
     assert f"DEM step {O.iter}" in eng.integrity_problem
 
 
