@@ -494,8 +494,10 @@ def _face_force(velocity_end, velocity_start, dt_s, alpha_face, forced_face, for
     forced = forced_face[i, j, k]
     u_s = u_solid_face[i, j, k]
     rho_fluid = rho_fluid_face[i, j, k]
-    g_face = (forced * (rho_face[i, j, k] * (velocity_end[i, j, k] - u_s) / dt_s - rho_fluid * gravity)
-              - (alpha - forced) * rho_fluid * gravity)
+    rho = rho_face[i, j, k]
+    g_face = (forced * (rho * (velocity_end[i, j, k] - u_s) / dt_s - rho_fluid * gravity)
+              - (alpha - forced) * rho_fluid * gravity
+              + (rho - (1.0 - alpha) * rho_fluid - forced * rho) * (velocity_end[i, j, k] - velocity_start[i, j, k]) / dt_s)
     if has_before:
         g_face = g_face + (forced - forced_before[i, j, k]) * rho_fluid * (velocity_start[i, j, k] - u_s) / dt_s
     return g_face / alpha

@@ -11,7 +11,10 @@ The body's momentum is the one-fluid momentum of its region (Kajishima et al. 20
 the step from the rigid start u_s,f, the fluid gives the solid of each face
 
     g_f = b_f [ rho_f (u^{n+1} - u_s,f) / dt - rho_fluid,f g ] - (alpha_f - b_f) rho_fluid,f g
-          + (b_f^n - b_f^{n-1}) rho_fluid,f (u^n - u_s,f) / dt.
+          + (s_f - b_f rho_f) (u^{n+1} - u^n) / dt
+          + (b_f^n - b_f^{n-1}) rho_fluid,f (u^n - u_s,f) / dt,
+
+s_f = rho_f - (1 - alpha_f) rho_fluid,f the solid's share of the face's density.
 
 First term: the stress on the forced volume plus b_f rho_f (1 - b_f)(u^n - u_s,f) / dt, the
 share of the forcing jump that the fluid part of a partly forced face gave up (the drag the
@@ -22,7 +25,13 @@ drag reaches the body through the forcing).  At rest in still water (u^{n+1} = u
 g_f = -alpha_f rho_w g, the full solid's buoyancy, exactly.  For a fixed body in a steady stream
 the sum is sum_f rho_f b_f u^n / dt, the momentum the forcing removes per step: the drag.
 
-Third term (moving bodies): between two steps the body's share of a face changes; the fluid it
+Third term: the fluid's momentum on a face is (1 - alpha_f) rho_fluid,f u, so the rest of the
+face's momentum change over the step, s_f (u^{n+1} - u^n), is the solid's; the first term
+books b_f rho_f of it.  The two differ only on partly solid faces of a body whose density
+differs from the fluid's, in unsteady flow: without it a block at 2650 kg/m^3 pushed through
+water booked 19 % more impulse than the water gained (tests/fluid/test_solid_force.py).
+
+Fourth term (moving bodies): between two steps the body's share of a face changes; the fluid it
 newly covers had the face's velocity u^n, not the body's, and the forcing sets it to u_s,f
 without that momentum reaching the body; the share it uncovers leaves with u^n, which the body
 had given it.  Counting both as exchanged with the body is the discrete form of the rate of
@@ -58,8 +67,10 @@ def solid_face_force(velocity_end, velocity_start, dt_s, alpha_face, forced_face
     if not dt_s > 0:
         raise ValueError(f"dt_s must be > 0 (got {dt_s!r})")
     solid = alpha_face > 0
+    solid_share_density = rho_face - (1.0 - alpha_face) * rho_fluid_face
     g_face = (forced_face * (rho_face * (velocity_end - u_solid_face) / dt_s - rho_fluid_face * gravity_m_s2_component)
-              - (alpha_face - forced_face) * rho_fluid_face * gravity_m_s2_component)
+              - (alpha_face - forced_face) * rho_fluid_face * gravity_m_s2_component
+              + (solid_share_density - forced_face * rho_face) * (velocity_end - velocity_start) / dt_s)
     if forced_face_before is not None:
         g_face = g_face + (forced_face - forced_face_before) * rho_fluid_face * (velocity_start - u_solid_face) / dt_s
     return np.where(solid, g_face / np.where(solid, alpha_face, 1.0), 0.0)

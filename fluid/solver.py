@@ -22,7 +22,8 @@ One step, in order (Basilisk-like stages; each is a method below):
                 default); each stage is advection of (rho_f, rho_f u) with the same fluxes
                 (advection.py), viscous stress divergence, body forces, minus grad p (incremental
                 pressure) (_stage_momentum), then the Shu-Osher combination (_stage_combination)
-                and a projection (_stage_projection);
+                and a projection (_stage_projection).  The advection carries the fluid phases'
+                density only; the solid's excess a (rho_s - rho_fluid) stays on its faces (below);
  6. vof:        advance phi with u^{n+1} (Weymouth & Yue split sweeps, WLIC-weighted THINC fluxes,
                 conservative, bounded; _stage_vof);
  7. solid force: the force density the fluid puts on the solid in each cell (_stage_solid_force).
@@ -39,6 +40,17 @@ u_s,f the alpha-weighted face mean of u_solid.  The solid part of each face thus
 step at the rigid velocity; advection, viscous stress, gravity and pressure then act on it as
 on a fluid of density rho_s (the one-fluid model of the APM code, Fukuoka et al. 2014), and
 the projection comes last, so the field that advects phi is exactly divergence-free.
+
+The solid's mass moves with the DEM, not with the fluid's advection: each momentum stage
+advects the fluid phases' face density and adds the solid's excess e_f = rho_f - rho_fluid,f
+back unmoved, so rho_f* = A(rho_fluid) + e_f and (rho u)* = A(rho_fluid u) + e_f u.  (A solid
+lighter than the fluid around it has no excess, e_f = 0, and is advected with the mixture, which
+keeps every face density positive however the fluid phases move.)  Advecting
+the mixture instead smears a heavy body's density onto the fluid faces ahead of it, and the next
+step, which takes the densities from the body's new position, keeps their velocity but not
+their mass: a block at 2650 kg/m^3 pushed at constant speed then gave the water 9 % more
+momentum than the same block at the water's density, and its exchanged momentum did not
+balance the water's (tests/fluid/test_solid_force.py).
 Forcing before the accelerations rather than overriding the predicted velocity is what makes
 the still-water state exact: an override would leave the pressure inside a solid undetermined
 by the momentum equation (an undamped mode), and an RK-stage forcing term would relax a moving
@@ -376,13 +388,17 @@ class FluidSolver:
 
         rho_c, rho_fluid_c, mu_c = self._cell_properties(self._phi, self._alpha_s, self._rho_solid)
         rho_face, rho_fluid_face = self._face_means(rho_c, rho_fluid_c)
+        solid_excess = [np.maximum(r - f, 0.0) for r, f in zip(rho_face, rho_fluid_face)]
+        if not any(np.any(e) for e in solid_excess):     # ghosts included: a neighbour's solid counts
+            solid_excess = None
         alpha_face, u_solid_face, forced_face = self._solid_on_faces()
         velocity0 = self._stage_forcing(forced_face, u_solid_face)
         body_force = self._body_force(FaceDensities(tuple(rho_face), tuple(rho_fluid_face), tuple(alpha_face)))
 
         velocity, rho, pressure, infos = velocity0, rho_face, self._pressure_field, []
         for k, (a, b) in enumerate(self.integrator.stages):
-            rho_stage, momentum = self._stage_momentum(velocity, rho, pressure, mu_c, rho_c, body_force, dt_s)
+            rho_stage, momentum = self._stage_momentum(velocity, rho, pressure, mu_c, rho_c, body_force, dt_s,
+                                                       solid_excess)
             if a == 0.0:
                 rho, velocity = rho_stage, [m / r for m, r in zip(momentum, rho_stage)]
             else:
@@ -527,12 +543,17 @@ class FluidSolver:
         removed, added = d.sum_array(np.array([removed_cells, added_cells])) * volume
         return phi, d.sum(inflow_cells) * volume, (float(removed), float(added))
 
-    def _stage_momentum(self, velocity, rho_face, pressure, mu_c, rho_c, body_force, dt_s):
+    def _stage_momentum(self, velocity, rho_face, pressure, mu_c, rho_c, body_force, dt_s, solid_excess):
         """Advection (mass-consistent), viscous, body forces and -grad p over dt_s, forward Euler.
-        Returns (rho_face*, momentum*)."""
+        solid_excess: per axis the solid's excess face density, left in place (module doc; None:
+        no solid).  Returns (rho_face*, momentum*)."""
         mu_total = self._viscosity(mu_c, velocity, rho_c)
-        rho_new, momentum = advection.momentum_stage(velocity, rho_face, pressure, mu_total, body_force, dt_s,
+        advected = rho_face if solid_excess is None else [r - e for r, e in zip(rho_face, solid_excess)]
+        rho_new, momentum = advection.momentum_stage(velocity, advected, pressure, mu_total, body_force, dt_s,
                                                      self.grid.spacing_m, self.settings.limiter)
+        if solid_excess is not None:
+            rho_new = [r + e for r, e in zip(rho_new, solid_excess)]
+            momentum = [m + e * u for m, e, u in zip(momentum, solid_excess, velocity)]
         for a in range(3):
             self.ghosts.fill_face_scalar(rho_new[a], a)
         return rho_new, momentum
@@ -540,13 +561,14 @@ class FluidSolver:
     def _face_means(self, rho_c, rho_fluid_c):
         """Per axis: the mixture density on the faces (ghosts filled like every advected field:
         the transport's limited stencil reads two faces beyond a slab's first face, at a cut the
-        neighbour's) and the fluid-phase density on them."""
+        neighbour's) and the fluid-phase density on them (ghosts filled too: the advection
+        carries it, _stage_momentum)."""
         rho_face, rho_fluid_face = [], []
         for a in range(3):
             face, fluid = np.empty_like(rho_c), np.empty_like(rho_c)
             kernels().face_means(rho_c, rho_fluid_c, a, face, fluid)
             rho_face.append(self.ghosts.fill_face_scalar(face, a))
-            rho_fluid_face.append(fluid)
+            rho_fluid_face.append(self.ghosts.fill_face_scalar(fluid, a))
         return rho_face, rho_fluid_face
 
     def _stage_combination(self, a, b, rho_face, velocity0, rho_stage, momentum):

@@ -92,11 +92,11 @@ def _assert_same_energy_budget(reference, other, tolerance):
                 assert abs(flat_b[key] - value) <= tolerance * scale, f"{name} {key}"
 
 
-def _assert_same_run(reference, other, tolerance=0.0, frame_tolerance=None):
+def _assert_same_run(reference, other, tolerance=0.0, tolerances=None):
     """Every frame's every dataset and every gauge, bit for bit (or to `tolerance` of each one's
-    largest value; `frame_tolerance`: other tolerances for some frame datasets); the summary's
+    largest value; `tolerances`: other tolerances for some frame datasets and gauges); the summary's
     figures and the energy budget."""
-    frame_tolerance = frame_tolerance or {}
+    tolerances = tolerances or {}
     with h5py.File(reference / "run.h5") as a, h5py.File(other / "run.h5") as b:
         assert sorted(a["frames"]) == sorted(b["frames"]), "the same frames, none duplicated or missing"
 
@@ -112,7 +112,7 @@ def _assert_same_run(reference, other, tolerance=0.0, frame_tolerance=None):
             assert names == sorted(datasets(b["frames"][frame])), frame
             for name in names:
                 _close(a["frames"][frame][name][()], b["frames"][frame][name][()],
-                       frame_tolerance.get(name, tolerance), f"frame {frame} {name}")
+                       tolerances.get(name, tolerance), f"frame {frame} {name}")
         assert sorted(a["gauges"]) == sorted(b["gauges"])
         for name in a["gauges"]:
             if tolerance and name.endswith("energy_residual_j"):
@@ -121,7 +121,7 @@ def _assert_same_run(reference, other, tolerance=0.0, frame_tolerance=None):
                 work = a["gauges"][name.replace("residual_j", "work_in_j")][()]
                 assert np.max(np.abs(b["gauges"][name][()])) <= 1e-6 * np.max(np.abs(work)), f"gauge {name}"
                 continue
-            _close(a["gauges"][name][()], b["gauges"][name][()], tolerance, f"gauge {name}")
+            _close(a["gauges"][name][()], b["gauges"][name][()], tolerances.get(name, tolerance), f"gauge {name}")
         impacts_a, impacts_b = a["tables/impacts"], b["tables/impacts"]     # each event once, none lost
         assert sorted(impacts_a) == sorted(impacts_b)
         if not tolerance:
@@ -332,10 +332,13 @@ def test_a_one_rank_checkpoint_resumes_on_two_ranks(reference, tmp_path):
     """A state saved on one rank continues under `mpirun -n 2` (the fluid's state file is laid out as on
     one rank, the DEM is rank 0's): from the checkpoint at 0.06 s to the end, the frames agree with the
     one-rank run to 1e-6 of each field's largest value, the tolerance of tests/cases/test_invert_case.py
-    for two ranks once stones hit the concrete (measured here: 1e-11 at most), and every record is there
-    once.  The fragments' velocities to 1e-3: a fragment is one 0.02 m concrete sphere in stiff contacts,
+    for two ranks once stones hit the concrete (measured here: 3.5e-8 at most, the concrete's booked
+    energy), and every record is there once.  The fragments' velocities to 1e-3: a fragment is one 0.02 m concrete sphere in stiff contacts,
     whose velocity swings within a contact's period, so a position that agrees to 1.4e-12 shows a
-    velocity that agrees to 6.4e-5 (measured)."""
+    velocity that agrees to 6.4e-5 (measured).  For the same reason the two gauges made of the
+    concrete spheres' velocities, the kinetic energy carried out as spheres leave the dynamic set
+    and the lattice's damping work, to 1e-4 (measured 2.0e-6 and 1.9e-6 of their largest values,
+    while the gravel's velocities agree to 8e-11)."""
     out_dir = tmp_path / "two_ranks"
     shutil.copytree(reference, out_dir)
     (out_dir / "summary.json").unlink()
@@ -346,4 +349,6 @@ def test_a_one_rank_checkpoint_resumes_on_two_ranks(reference, tmp_path):
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert json.loads((out_dir / "summary.json").read_text())["provenance"]["ranks"] == 2
-    _assert_same_run(reference, out_dir, tolerance=1e-6, frame_tolerance={"fragments/velocity_m_s": 1e-3})
+    _assert_same_run(reference, out_dir, tolerance=1e-6, tolerances={"fragments/velocity_m_s": 1e-3,
+                                                                     "energy_carried_out_j": 1e-4,
+                                                                     "energy_lattice_damping_j": 1e-4})

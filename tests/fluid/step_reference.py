@@ -1,7 +1,7 @@
 """Two short runs of FluidSolver.step that touch every stage, for the bit-for-bit check of
 test_step_regression.py.  `python3 tests/fluid/step_reference.py OUT.npz` writes their fields;
-tests/fluid/data/step_reference.npz was written so by the solver before its stages took registered
-contributions (one numba thread, this build), and the test holds the solver to it.
+tests/fluid/data/step_reference.npz was written so (one numba thread, this build), and the test
+holds the solver to it.
 
 A: a water column and a moving, partly forced sphere of solid in a closed box under tilted gravity,
    Koren transport, Smagorinsky viscosity, the stable dt;

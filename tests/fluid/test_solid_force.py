@@ -98,39 +98,48 @@ def _moving_block_momentum_imbalance(dt_s, rho_solid, cover_term=True):
     return impulse, outside, (impulse + outside) / abs(impulse)
 
 
-def test_moving_body_momentum_balances_the_fluid_over_a_run():
-    """Neutrally dense block (rho_s = rho_w) pushed through still water (_moving_block_momentum_imbalance):
-    over the whole run the impulse on the block must equal minus the momentum the outside water
-    gained.  The imbalance left is the time error of the split forcing: the forced velocity is
-    not divergence-free, so the momentum stage's face density departs from the cells' by
-    O(dt div u) and the next step takes the cells' again.  It is first order in dt; a missing or
-    wrong exchange term is not (it does not shrink with dt).
-    Measured imbalance: 7.6e-3, 3.4e-3, 1.8e-3 of the impulse at dt = 0.02, 0.01, 0.005 s
-    (U dt / h = 0.1, 0.05, 0.025); without the covered/uncovered-share term -3.1e-2 at 0.01 s
-    and +2.4e-2 at 0.005 s.  Required: at dt = 0.005 s below 2.5e-3 (1.4 x the measured), the
-    ratio of the imbalances at 0.01 and 0.005 s in [1.6, 2.4] (first order: 2), and without
-    the share term an imbalance above 1e-2 at 0.005 s, which shows the check sees the term.
-    About 7 s."""
-    impulse, outside, coarse = _moving_block_momentum_imbalance(0.01, 998.2)
-    _, _, fine = _moving_block_momentum_imbalance(0.005, 998.2)
+@pytest.mark.parametrize("rho_solid", [998.2, 2650.0], ids=["neutral", "gravel"])
+def test_moving_body_momentum_balances_the_fluid_over_a_run(rho_solid):
+    """A block pushed through still water (_moving_block_momentum_imbalance), as dense as the
+    water and as gravel: over the whole run the impulse on the block must equal minus the
+    momentum the outside water gained.  The imbalance left is the time error of the split
+    forcing: the forced velocity is not divergence-free, so the momentum stage's face density
+    departs from the cells' by O(dt div u) and the next step takes the cells' again.  It is
+    first order in dt; a missing or wrong exchange term is not (it does not shrink with dt).
+    Measured imbalance at dt = 0.02, 0.01, 0.005, 0.0025 s (U dt / h = 0.1 .. 0.0125):
+    neutral 7.6e-3, 3.4e-3, 1.8e-3, 7.8e-4; gravel 7.4e-3, 3.4e-3, 1.8e-3, 8.0e-4.  Before the
+    solid's excess density was kept out of the advection and its share of the face momentum
+    booked (fluid/solver.py, fluid/solid_force.py), the gravel block's was 3.4e-2, 5.2e-2 and
+    6.3e-2 at 0.01, 0.005, 0.0025 s: it did not fall with dt.  Without the covered/uncovered-
+    share term the neutral block's is -3.1e-2 at 0.01 s and +2.4e-2 at 0.005 s.  Required: at
+    dt = 0.005 s below 2.5e-3 (1.4 x the measured), the ratio of the imbalances at 0.01 and
+    0.005 s in [1.6, 2.4] (first order: 2), and, for the neutral block, without the share term
+    an imbalance above 1e-2 at 0.005 s, which shows the check sees the term.  About 7 s each."""
+    impulse, outside, coarse = _moving_block_momentum_imbalance(0.01, rho_solid)
+    _, _, fine = _moving_block_momentum_imbalance(0.005, rho_solid)
     assert impulse < 0 and outside > 0                       # the water is pushed along +x
     assert abs(fine) < 2.5e-3, (coarse, fine)
     assert 1.6 <= coarse / fine <= 2.4, (coarse, fine)
-    _, _, without = _moving_block_momentum_imbalance(0.005, 998.2, cover_term=False)
-    assert abs(without) > 1e-2, without
+    if rho_solid == 998.2:
+        _, _, without = _moving_block_momentum_imbalance(0.005, rho_solid, cover_term=False)
+        assert abs(without) > 1e-2, without
 
 
-@pytest.mark.xfail(strict=True, reason="a dense moving body's exchanged momentum does not balance the fluid's: "
-                                       "the imbalance grows towards 6-7 % of the impulse as dt falls")
-def test_dense_moving_body_momentum_balances_the_fluid_over_a_run():
-    """The block of the test above at rho_s = 2650 kg/m^3 (gravel): the fluid outside does not
-    see the solid's density, so the balance must hold as for the neutral block.  Measured
-    imbalance: 7.6e-3, 3.4e-2, 5.2e-2, 6.3e-2 of the impulse at dt = 0.02, 0.01, 0.005, 0.0025 s:
-    it does not fall with dt but tends to about 7 %, an O(1) error of the exchanged force on a
-    dense moving body (the impulse exceeds what the water gained).  Required as above:
-    below 2.5e-3 at dt = 0.005 s."""
-    _, _, fine = _moving_block_momentum_imbalance(0.005, 2650.0)
-    assert abs(fine) < 2.5e-3, fine
+def test_water_pushed_by_a_body_does_not_see_its_density():
+    """The block of the test above moved at the same prescribed speed at 998.2 and at 2650
+    kg/m^3: the water's equations do not contain the body's density, only its motion, so the
+    water outside must gain the same momentum.  What is left is the solid share's inertia in
+    the projection's 1 / rho weighting on partly solid faces, first order in dt like the
+    forcing split.  Measured difference of the outside momenta (gravel / neutral - 1): +0.92 %
+    at dt = 0.01 s, +0.52 % at 0.005 s; with the mixture density advected (the solid's mass
+    smeared onto the faces ahead of it) it was +9.2 % at 0.005 s.  Required: below 1 % at
+    0.005 s (2 x the measured), and smaller than at 0.01 s."""
+    differences = []
+    for dt_s in (0.01, 0.005):
+        _, neutral, _ = _moving_block_momentum_imbalance(dt_s, 998.2)
+        _, gravel, _ = _moving_block_momentum_imbalance(dt_s, 2650.0)
+        differences.append(gravel / neutral - 1.0)
+    assert abs(differences[1]) < 0.01 and abs(differences[1]) < abs(differences[0]), differences
 
 
 def test_bad_dt_names_it():
