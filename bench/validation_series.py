@@ -3,7 +3,7 @@ docs/validation.md and how long it took.
 
     OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 /usr/bin/python3 bench/validation_series.py [CASE ...]
 
-CASE (default: all, cheapest first): dam_break, cavity100, drag10, drag100, drag1, drag_domain.
+CASE (default: all): dam_break, cavity100, cavity400, cavity1000, drag10, drag100, drag1, drag_domain.
 Each case runs the user-facing case's own scene (cases/*.py `build`) in this process on one core,
 on at least three grids, and reports the gauge on each, the observed order of convergence, the
 Richardson estimate of the grid-converged value, and where that lies against the reference band.
@@ -11,11 +11,14 @@ Richardson estimate of the grid-converged value, and where that lies against the
 Observed order and Richardson estimate from the three finest grids h1 > h2 > h3 (values f1, f2, f3):
 p solves (f1 - f2) / (f2 - f3) = (h1^p - h2^p) / (h2^p - h3^p), and f_inf = f3 + (f3 - f2) / ((h2/h3)^p - 1).
 Where the differences change sign (the series is not monotone) or p falls outside (0.5, 6), no order
-and no estimate are given: the series is not in its asymptotic range and says so.
+and no estimate are given: the series is not in its asymptotic range and says so.  Beside the
+estimate, its grid convergence index (GCI, Roache 1998): 1.25 |f3 - f2| / ((h2/h3)^p - 1).  With four
+grids or more the order is also taken on the coarser triplet; where the two differ by more than a
+factor 1.5, an estimate outside the band is reported as not yet asymptotic, not as a method that
+converges elsewhere.
 
 Not run here (see docs/validation.md): the settling sphere (ten Cate E1/E4, coupled with YADE:
-bench/settling_terminal_velocity.py gives its series), the cavity at Re 400 and 1000 (17 and 7 min
-a run at the slow test's grids).
+bench/settling_terminal_velocity.py gives its series).
 """
 import argparse
 import importlib.util
@@ -73,6 +76,14 @@ def observed_order(spacings, values):
     return p, f3 + (f3 - f2) / ((h2 / h3) ** p - 1.0), None
 
 
+def grid_convergence_index(spacings, values, p):
+    """Roache's grid convergence index of the finest value, 1.25 |f3 - f2| / ((h2/h3)^p - 1): the
+    three-grid uncertainty band of the Richardson estimate (P. J. Roache, Verification and
+    Validation in Computational Science and Engineering, 1998; safety factor 1.25 for three grids)."""
+    (h2, h3), (f2, f3) = spacings[-2:], values[-2:]
+    return 1.25 * abs(f3 - f2) / ((h2 / h3) ** p - 1.0)
+
+
 # ----------------------------------------------------------------------------------------------
 # Cases: each returns a row (dict) for the table
 # ----------------------------------------------------------------------------------------------
@@ -109,33 +120,59 @@ def dam_break(grids=(8, 12, 16, 24, 32)):
                 grid_label="cells/a", grids=list(grids), spacings=[1.0 / n for n in grids], values=values)
 
 
-GHIA_U_100 = -0.21090   # u on x = 0.5 at y = 0.4531, Ghia, Ghia & Shin (1982) Table I, Re 100
-GHIA_V_100 = -0.24533   # v on y = 0.5 at x = 0.8047, Table II
+# Gauges of the cavity series: (label, profile, station, reference value, reference name, Ghia's
+# value where the reference is another) at the
+# tabulated stations of Ghia, Ghia & Shin (1982) Tables I and II (u on x = 0.5 at y, v on y = 0.5
+# at x), near each profile's extremum.  At Re 1000 the reference is the spectral solution of
+# Botella & Peyret (1998), Comput. Fluids 27, 421-433, Tables 2 and 4, at the same stations
+# (converged to 7 digits); Ghia's values there differ from it by 0.0057, 0.0060 and 0.0109 U.
+CAVITY_GAUGES = {
+    100: [("u(x=0.5, y=0.4531)", "u", 0.4531, -0.21090, "Ghia et al. (1982)", None),
+          ("v(x=0.8047, y=0.5)", "v", 0.8047, -0.24533, "Ghia et al. (1982)", None)],
+    400: [("u(x=0.5, y=0.2813)", "u", 0.2813, -0.32726, "Ghia et al. (1982)", None),
+          ("v(x=0.2266, y=0.5)", "v", 0.2266, 0.30203, "Ghia et al. (1982)", None),
+          ("v(x=0.8594, y=0.5)", "v", 0.8594, -0.44993, "Ghia et al. (1982)", None)],
+    1000: [("u(x=0.5, y=0.1719)", "u", 0.1719, -0.3885690, "Botella & Peyret (1998)", -0.38289),
+           ("v(x=0.1563, y=0.5)", "v", 0.1563, 0.3769189, "Botella & Peyret (1998)", 0.37095),
+           ("v(x=0.9063, y=0.5)", "v", 0.9063, -0.5264392, "Botella & Peyret (1998)", -0.51550)],
+}
+CAVITY_TOLERANCE_REASON = {
+    100: "0.01 U, the slow test's band at Re 100 (Ghia's 129^2 second-order solution)",
+    400: "0.01 U: Ghia's 129^2 solution itself differs from the spectral one by up to 0.011 U at these stations at Re 1000",
+    1000: "0.01 U, the band of the other cavity rows (the spectral reference is exact to 1e-6 U)",
+}
 
 
-def cavity100(grids=(16, 24, 36)):
-    """u on the vertical centreline at y = 0.4531 (near its minimum) at steady state, Re 100."""
+# Steady: max |du/dt| below this (U^2 / L).  The case's 1e-4 stops the Re 1000 cavity on 64^2
+# 5e-4 U short of its steady gauges (1e-5 against 1e-4), which is 4 % of the step to 96^2.
+CAVITY_STEADY_TOL_PER_S = 1e-5
+
+
+def cavity(reynolds, grids):
+    """The gauges of CAVITY_GAUGES at steady state on each grid, one row per gauge."""
     case = _case("cavity")
-    values_u, values_v = [], []
+    gauges = CAVITY_GAUGES[reynolds]
+    values = [[] for _ in gauges]
     for n in grids:
-        params = apply_overrides(case.Params(), ["flow.reynolds=100", f"grid.cells={n}"])
+        started = time.perf_counter()
+        params = apply_overrides(case.Params(), [f"flow.reynolds={reynolds}", f"grid.cells={n}",
+                                                 f"run.steady_tol_per_s={CAVITY_STEADY_TOL_PER_S}"])
         solver = case.build(params, None)
-        case.step_to_steady(solver, params)
-        current = solver.velocity
-        grid = solver.global_grid
-        y = grid.cell_centres_m(1)
-        x = grid.cell_centres_m(0)
-        values_u.append(float(np.interp(0.4531, y, current[0][n // 2, :, 0])))
-        values_v.append(float(np.interp(0.8047, x, current[1][:, n // 2, 0])))
-        print(f"  cavity Re 100 {n}^2: u(0.4531) {values_u[-1]:.5f}, v(0.8047) {values_v[-1]:.5f}, "
-              f"{solver.step_index} steps", flush=True)
-    common = dict(tolerance=0.01, relative=False, grid_label="cells", grids=list(grids),
-                  spacings=[1.0 / n for n in grids],
-                  tolerance_reason="0.01 U, the slow test's band at Re 100 (Ghia's 129^2 second-order solution)")
-    return [dict(case="cavity Re 100, u(x=0.5, y=0.4531) / U", reference=f"Ghia et al. (1982) {GHIA_U_100}",
-                 reference_value=GHIA_U_100, values=values_u, **common),
-            dict(case="cavity Re 100, v(x=0.8047, y=0.5) / U", reference=f"Ghia et al. (1982) {GHIA_V_100}",
-                 reference_value=GHIA_V_100, values=values_v, **common)]
+        steady, _ = case.step_to_steady(solver, params)
+        if not steady:
+            raise RuntimeError(f"cavity Re {reynolds} on {n}^2 not steady by run.end_time_s")
+        profiles = case.centreline_profiles(solver)
+        coordinate = dict(u="y", v="x")
+        for column, (_, profile, station, _, _, _) in zip(values, gauges):
+            column.append(float(np.interp(station, profiles[coordinate[profile]], profiles[profile])))
+        print(f"  cavity Re {reynolds} {n}^2: " + ", ".join(f"{g[0]} {c[-1]:.5f}" for g, c in zip(gauges, values))
+              + f"; {solver.step_index} steps, {time.perf_counter() - started:.0f} s", flush=True)
+    return [dict(case=f"cavity Re {reynolds}, {label} / U",
+                 reference=f"{source} {reference}" + ("" if ghia is None else f" (Ghia {ghia})"),
+                 reference_value=reference, values=column, tolerance=0.01, relative=False, grid_label="cells",
+                 grids=list(grids), spacings=[1.0 / n for n in grids],
+                 tolerance_reason=CAVITY_TOLERANCE_REASON[reynolds])
+            for (label, _, _, reference, source, ghia), column in zip(gauges, values)]
 
 
 def _drag(reynolds, cells_per_diameter, width_diameters=8.0, upstream_diameters=2.5, flow_units=4.0,
@@ -196,6 +233,8 @@ SERIES_INLET_D = 8.0   # the grid series: past the 7.5 D where the inlet stops m
 def verdict(row):
     """(observed order, converged estimate, against the data) as the table writes them."""
     p, estimate, why = observed_order(row["spacings"], row["values"])
+    p_coarser = observed_order(row["spacings"][:-1], row["values"][:-1])[0] if len(row["values"]) >= 4 else None
+    settled = p is None or p_coarser is None or max(p, p_coarser) / min(p, p_coarser) <= 1.5
     reference, tolerance = row["reference_value"], row["tolerance"]
     band = tolerance * abs(reference) if row["relative"] else tolerance
     values = row["values"]
@@ -214,14 +253,22 @@ def verdict(row):
         converged = f"none ({why})"
         against = f"finest {finest:.4g} {'inside' if abs(finest - reference) <= band else 'OUTSIDE'} the band; {path}"
     else:
-        converged = f"{estimate:.4g}"
+        gci = grid_convergence_index(row["spacings"], values, p)
+        converged = f"{estimate:.4g} +- {gci:.2g} (GCI)"
         inside = abs(estimate - reference) <= band
         against = (f"converged value {'inside' if inside else 'OUTSIDE'} the band ({estimate - reference:+.3g}"
                    f"{' = ' + format(100 * (estimate - reference) / abs(reference), '+.1f') + ' %' if row['relative'] else ''}); "
                    f"{path}")
-        if not inside:
+        if not inside and abs(estimate - reference) <= gci:
+            against += "; the reference lies within the estimate's GCI"
+        if not settled:
+            against += (f"; the two finest triplets' orders differ ({p:.2f} against {p_coarser:.2f}): "
+                        f"not yet in the asymptotic range; finest {finest:.4g} "
+                        f"{'inside' if abs(finest - reference) <= band else 'OUTSIDE'} the band")
+        elif not inside:
             against += ": the method converges to something other than the reference"
-    return ("-" if p is None else f"{p:.2f}"), converged, against
+    order = "-" if p is None else f"{p:.2f}" + ("" if p_coarser is None else f" (coarser triplet {p_coarser:.2f})")
+    return order, converged, against
 
 
 def print_table(rows, domain, elapsed_s):
@@ -246,7 +293,8 @@ def print_table(rows, domain, elapsed_s):
           f"one-core copy bandwidth {copy_bandwidth_gb_s():.1f} GB/s")
 
 
-CASES = ("dam_break", "cavity100", "drag10", "drag100", "drag1", "drag_domain")
+CAVITY_GRIDS = {100: (16, 24, 36), 400: (24, 32, 48, 64), 1000: (32, 48, 64, 96)}
+CASES = ("dam_break", "cavity100", "cavity400", "cavity1000", "drag10", "drag100", "drag1", "drag_domain")
 
 
 def main(argv):
@@ -263,8 +311,9 @@ def main(argv):
         print(f"{name} ...", flush=True)
         if name == "dam_break":
             rows.append(dam_break())
-        elif name == "cavity100":
-            rows.extend(cavity100())
+        elif name.startswith("cavity"):
+            reynolds = int(name[len("cavity"):])
+            rows.extend(cavity(reynolds, CAVITY_GRIDS[reynolds]))
         elif name == "drag10":
             rows.append(drag(10.0, (4, 6, 8, 12), 4.0, SERIES_INLET_D))
         elif name == "drag100":

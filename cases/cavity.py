@@ -12,8 +12,8 @@ until run.end_time_s.  It writes, in units of L and U:
 
 Run:  /usr/bin/python3 cases/cavity.py --set flow.reynolds=100 --set grid.cells=64 --out runs/cavity100
       (under `mpirun -n N` the cavity is cut into N slabs along x; rank 0 writes)
-Run time (1 thread, on a busy 2-core machine): Re 100 on 32^2 cells 1.3 min (1400 steps);
-Re 400 on 48^2 about 17 min (3150 steps); Re 1000 on 40^2 about 7 min (3430 steps).
+Run time (1 thread, the 2-core machine half loaded, one-core copy bandwidth 17 GB/s), to the
+default steady_tol: Re 400 on 48^2 cells 72 s (3152 steps); Re 1000 on 64^2 186 s (5641 steps).
 """
 import sys
 from dataclasses import dataclass, field

@@ -39,7 +39,8 @@ change of the fluid momentum inside the body (Kempe & Froehlich 2012, J. Comput.
 3663: there rho_f d/dt of the integral of u over the particle, here the covered and uncovered
 shares of each face).  It vanishes for a fixed body, for rigid co-motion (u^n = u_s) and at rest.
 Measured on ten Cate's E4 settling sphere (tests/cases/test_settling.py) at 4 cells per
-diameter: peak speed +11.7 % without it, -2.1 % with it (forcing on the full sphere).
+diameter, with the mixture density advected as the solver then did: peak speed +11.7 % without
+it, -2.1 % with it (forcing on the full sphere).
 
 Hydrodynamic body: forcing every face the body touches, with the face mean of the cells'
 fractions, makes it act larger than it is (at 8 cells per diameter, Cd 1.12 x and 1.28 x

@@ -1,8 +1,9 @@
 """Published-data and exact-solution validations that take minutes (pytest -m slow).
 
-- Lid-driven cavity, Re 100, 400, 1000, centreline profiles against Ghia, Ghia & Shin (1982),
-  J. Comput. Phys. 48, 387-411, Tables I (u on x = 0.5) and II (v on y = 0.5), run through
-  the user-facing case cases/cavity.py.
+- Lid-driven cavity: Re 100 centreline profiles against Ghia, Ghia & Shin (1982), J. Comput.
+  Phys. 48, 387-411, Tables I (u on x = 0.5) and II (v on y = 0.5), run through the user-facing
+  case cases/cavity.py; Re 400 and 1000 as three-grid series (bench/validation_series.py)
+  converging to Ghia's and to Botella & Peyret's (1998) spectral values.
 - Uniform laminar film on the 1:20 slope: the exact Nusselt film, u(z) = g sin(theta) (2 H z - z^2) / (2 nu),
   mean velocity U = g sin(theta) H^2 / (3 nu).  Laminar film flow is chosen over a Manning or
   log-law check because it has an exact solution with no roughness parameter to tune; it
@@ -10,6 +11,7 @@
   the still-water tank are built in test_free_surface.py, which runs their default guards).
 - Still water for 60 s, the surface at a quarter, half and three quarters of its cell.
 """
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -24,50 +26,67 @@ ROOT = Path(__file__).resolve().parents[2]
 
 GHIA_Y = np.array([1.0000, 0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172, 0.5000,
                    0.4531, 0.2813, 0.1719, 0.1016, 0.0703, 0.0625, 0.0547, 0.0000])
-GHIA_U = {
-    100: [1.0, 0.84123, 0.78871, 0.73722, 0.68717, 0.23151, 0.00332, -0.13641, -0.20581,
-          -0.21090, -0.15662, -0.10150, -0.06434, -0.04775, -0.04192, -0.03717, 0.0],
-    400: [1.0, 0.75837, 0.68439, 0.61756, 0.55892, 0.29093, 0.16256, 0.02135, -0.11477,
-          -0.17119, -0.32726, -0.24299, -0.14612, -0.10338, -0.09266, -0.08186, 0.0],
-    1000: [1.0, 0.65928, 0.57492, 0.51117, 0.46604, 0.33304, 0.18719, 0.05702, -0.06080,
-           -0.10648, -0.27805, -0.38289, -0.29730, -0.22220, -0.20196, -0.18109, 0.0],
-}
+# Ghia, Ghia & Shin (1982) Table I, u on x = 0.5, Re 100
+GHIA_U = [1.0, 0.84123, 0.78871, 0.73722, 0.68717, 0.23151, 0.00332, -0.13641, -0.20581,
+          -0.21090, -0.15662, -0.10150, -0.06434, -0.04775, -0.04192, -0.03717, 0.0]
 GHIA_X = np.array([1.0000, 0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047, 0.5000,
                    0.2344, 0.2266, 0.1563, 0.0938, 0.0781, 0.0703, 0.0625, 0.0000])
-GHIA_V = {
-    100: [0.0, -0.05906, -0.07391, -0.08864, -0.10313, -0.16914, -0.22445, -0.24533, 0.05454,
-          0.17527, 0.17507, 0.16077, 0.12317, 0.10890, 0.10091, 0.09233, 0.0],
-    400: [0.0, -0.12146, -0.15663, -0.19254, -0.22847, -0.23827, -0.44993, -0.38598, 0.05186,
-          0.30174, 0.30203, 0.28124, 0.22965, 0.20920, 0.19713, 0.18360, 0.0],
-    1000: [0.0, -0.21388, -0.27669, -0.33714, -0.39188, -0.51550, -0.42665, -0.31966, 0.02526,
-           0.32235, 0.33075, 0.37095, 0.32627, 0.30353, 0.29012, 0.27485, 0.0],
-}
-# Table II's Re 400 entry at x = 0.9063 (-0.23827) does not fit its neighbours (-0.22847 at
-# 0.9453, -0.44993 at 0.8594); it is a known misprint of the table and is left out.
-GHIA_V_SKIP = {400: [5]}
-
-# (Re, cells, tolerance on max |u - u_Ghia| and |v - v_Ghia| in units of U).  Measured maxima
-# (u, v) on this build: Re 100 / 32^2: 0.0048, 0.0069 (1400 steps); Re 400 / 48^2: 0.0117,
-# 0.0102 (3150 steps); Re 1000 / 40^2: 0.049, 0.049 (3430 steps, the error sits in the
-# under-resolved wall layers at y < 0.2 and x > 0.9).  Tolerances are about 1.5x the measured
-# error, which is the grid's truncation error, so the check guards against regressions; the
-# grids are chosen for a run time of minutes on 2 cores.
-CAVITY_RUNS = [(100, 32, 0.01), (400, 48, 0.02), (1000, 40, 0.07)]
+# Table II, v on y = 0.5, Re 100
+GHIA_V = [0.0, -0.05906, -0.07391, -0.08864, -0.10313, -0.16914, -0.22445, -0.24533, 0.05454,
+          0.17527, 0.17507, 0.16077, 0.12317, 0.10890, 0.10091, 0.09233, 0.0]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("reynolds, cells, tolerance", CAVITY_RUNS)
-def test_cavity_against_ghia(tmp_path, reynolds, cells, tolerance):
-    out = tmp_path / f"cavity{reynolds}"
-    subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", f"flow.reynolds={reynolds}",
-                    "--set", f"grid.cells={cells}", "--out", str(out)], check=True, cwd=ROOT)
+def test_cavity_against_ghia_at_re_100(tmp_path):
+    """The user-facing case end to end: Re 100 on 32^2 cells, both centreline profiles within
+    0.01 U of Ghia's at every tabulated station (their 129^2 second-order solution; the series
+    of bench/validation_series.py converges to within 0.004 U of it).  Measured maxima (u, v):
+    0.0048, 0.0069 (1400 steps)."""
+    out = tmp_path / "cavity100"
+    subprocess.run([sys.executable, str(ROOT / "cases" / "cavity.py"), "--set", "flow.reynolds=100",
+                    "--set", "grid.cells=32", "--out", str(out)], check=True, cwd=ROOT)
     with h5py.File(out / "profiles.h5", "r") as f:
         assert f.attrs["steady"]
         y, u, x, v = (f[k][...] for k in ("y", "u", "x", "v"))
-    u_error = np.max(np.abs(np.interp(GHIA_Y, y, u) - GHIA_U[reynolds]))
-    keep = np.setdiff1d(np.arange(len(GHIA_X)), GHIA_V_SKIP.get(reynolds, []))
-    v_error = np.max(np.abs(np.interp(GHIA_X, x, v) - np.array(GHIA_V[reynolds]))[keep])
-    assert u_error < tolerance and v_error < tolerance, (u_error, v_error)
+    u_error = np.max(np.abs(np.interp(GHIA_Y, y, u) - GHIA_U))
+    v_error = np.max(np.abs(np.interp(GHIA_X, x, v) - np.array(GHIA_V)))
+    assert u_error < 0.01 and v_error < 0.01, (u_error, v_error)
+
+
+def _validation_series():
+    spec = importlib.util.spec_from_file_location("validation_series", ROOT / "bench" / "validation_series.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# (Re, grids): three grids of bench/validation_series.py's series, the finest that fit the slow set.
+CAVITY_SERIES = [(400, (24, 32, 48)), (1000, (32, 48, 64))]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("reynolds, grids", CAVITY_SERIES, ids=["re400", "re1000"])
+def test_cavity_converges_to_the_reference(reynolds, grids):
+    """Three grids at Re 400 (Ghia et al. 1982) and Re 1000 (Botella & Peyret 1998, spectral),
+    the gauges of bench/validation_series.py (the centreline velocities at the tabulated stations
+    next to each extremum), steady to 1e-5 U^2/L.  For every gauge: the error falls with each
+    refinement, the observed order lies in [1.5, 4] (the scheme is second order), and the
+    reference lies within the Richardson estimate's grid convergence index (Roache's three-grid
+    uncertainty, safety factor 1.25).  Measured (u, v near the left extremum, v near the right):
+    Re 400 on 24/32/48: orders 1.92, 1.99, 2.32, |estimate - reference| 0.0079, 0.0045, 0.0017
+    against GCIs 0.015, 0.013, 0.015; Re 1000 on 32/48/64: orders 1.96, 2.26, 2.69, 0.0048,
+    0.0002, 0.0095 against 0.021, 0.013, 0.014.  The GCI, not the 0.01 U band of
+    docs/validation.md, is the criterion here: on these grids the estimate's own uncertainty is
+    that large; the docs' four-grid series show where each gauge lands.  About 3 and 9 min."""
+    series = _validation_series()
+    for row in series.cavity(reynolds, grids):
+        values, reference, spacings = row["values"], row["reference_value"], row["spacings"]
+        errors = [abs(value - reference) for value in values]
+        assert all(fine < coarse for coarse, fine in zip(errors, errors[1:])), (row["case"], values)
+        p, estimate, why = series.observed_order(spacings, values)
+        assert p is not None and 1.5 <= p <= 4.0, (row["case"], values, p, why)
+        gci = series.grid_convergence_index(spacings, values, p)
+        assert abs(estimate - reference) <= gci, (row["case"], values, estimate, gci)
 
 
 @pytest.mark.slow
