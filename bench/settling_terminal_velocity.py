@@ -16,7 +16,7 @@ Measured figures: bench/README.md (the table there, with the plateau judgement a
 The run must last until the plateau: E3 and E4 reach it at 0.9-1.1 s (then the floor slows the
 sphere), E1 still rises by 0.3 % per 0.1 s at 1 s; a shorter --end-time reports a rising w.
 Run:  OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 PYTHONPATH=$PWD /usr/bin/python3 \
-          bench/settling_terminal_velocity.py [--runs E1,E4] [--cells 6,12] [--end-time 1.2]
+          bench/settling_terminal_velocity.py [--runs E1,E4] [--cells 6,12] [--end-time 1.2] [--dt-max 0.01]
 """
 import argparse
 import importlib.util
@@ -59,11 +59,12 @@ def load_case():
     return module
 
 
-def simulate(case, run_name, cells_per_diameter, end_time_s):
+def simulate(case, run_name, cells_per_diameter, end_time_s, dt_max_s):
     rho_f, mu, _ = TEN_CATE[run_name]
     params = apply_overrides(case.Params(), [
         f"liquid.density_kg_m3={rho_f}", f"liquid.viscosity_pa_s={mu}",
-        f"grid.cells_per_diameter={cells_per_diameter}", f"run.end_time_s={end_time_s}"])
+        f"grid.cells_per_diameter={cells_per_diameter}", f"run.end_time_s={end_time_s}",
+        f"run.dt_max_s={dt_max_s}"])
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         case.run(params, Path(out), quiet=True)
@@ -78,6 +79,7 @@ def main():
     parser.add_argument("--runs", default="E1,E2,E3,E4")
     parser.add_argument("--cells", default="6")
     parser.add_argument("--end-time", type=float, default=1.2, help="simulated seconds per run")
+    parser.add_argument("--dt-max", type=float, default=0.01, help="cap on the coupling step, s (the case's run.dt_max_s)")
     args = parser.parse_args()
     case = load_case()
     print(f"{'run':4} {'D/h':>4} {'max|w| sim':>11} {'u_inf exp':>10} {'SN est':>8} {'sim/exp':>8} {'wall s':>7}")
@@ -85,8 +87,8 @@ def main():
         rho_f, mu, u_exp = TEN_CATE[run_name]
         u_sn = schiller_naumann_terminal_velocity(SPHERE_DIAMETER_M, SPHERE_DENSITY_KG_M3, rho_f, mu)
         for cells in (float(c) for c in args.cells.split(",")):
-            w_max, wall = simulate(case, run_name, cells, args.end_time)
-            print(f"{run_name:4} {cells:4.0f} {w_max:11.4f} {u_exp:10.3f} {u_sn:8.4f} {w_max / u_exp:8.3f} "
+            w_max, wall = simulate(case, run_name, cells, args.end_time, args.dt_max)
+            print(f"{run_name:4} {cells:4.1f} {w_max:11.4f} {u_exp:10.3f} {u_sn:8.4f} {w_max / u_exp:8.3f} "
                   f"{wall:7.0f}", flush=True)
 
 
