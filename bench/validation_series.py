@@ -3,7 +3,8 @@ docs/validation.md and how long it took.
 
     OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 /usr/bin/python3 bench/validation_series.py [CASE ...]
 
-CASE (default: all): dam_break, cavity100, cavity400, cavity1000, drag10, drag100, drag1, drag_domain.
+CASE (default: all): dam_break, cavity100, cavity400, cavity1000, drag10, drag100, drag1, drag_domain,
+drag_step.
 Each case runs the user-facing case's own scene (cases/*.py `build`) in this process on one core,
 on at least three grids, and reports the gauge on each, the observed order of convergence, the
 Richardson estimate of the grid-converged value, and where that lies against the reference band.
@@ -176,9 +177,10 @@ def cavity(reynolds, grids):
 
 
 def _drag(reynolds, cells_per_diameter, width_diameters=8.0, upstream_diameters=2.5, flow_units=4.0,
-          downstream_diameters=5.5):
+          downstream_diameters=5.5, dt_fraction=1.0):
     """Cd / Schiller-Naumann of the fixed sphere (cases/fixed_sphere_drag.py) after flow_units D/U,
-    the sphere upstream_diameters behind the inflow and downstream_diameters before the outflow."""
+    the sphere upstream_diameters behind the inflow and downstream_diameters before the outflow,
+    every step dt_fraction of the stable one."""
     case = _case("fixed_sphere_drag")
     params = apply_overrides(case.Params(), [
         f"flow.reynolds={reynolds}", f"geometry.cells_per_diameter={cells_per_diameter}",
@@ -188,8 +190,10 @@ def _drag(reynolds, cells_per_diameter, width_diameters=8.0, upstream_diameters=
     fluid, xgrid, alpha_s, u_solid, alpha_forced, shares, centre = case.build(params)
     flow, d = params.flow, params.geometry.diameter_m
     end_time_s = flow_units * d / flow.velocity_m_s
+    fluid.step(None, alpha_s, u_solid, flow.density_kg_m3, alpha_forced=alpha_forced)
     while fluid.time_s < end_time_s - 1e-12:
-        fluid.step(None, alpha_s, u_solid, flow.density_kg_m3, alpha_forced=alpha_forced)
+        dt_max_s = np.inf if dt_fraction == 1.0 else dt_fraction * fluid.stable_dt_s()[0]
+        fluid.step(None, alpha_s, u_solid, flow.density_kg_m3, dt_max_s=dt_max_s, alpha_forced=alpha_forced)
     force, _ = exchange.body_forces_and_torques(fluid.solid_force_density, shares, xgrid.cell_volume_m3, centre)
     cd = force[0, 0] / (0.5 * flow.density_kg_m3 * flow.velocity_m_s ** 2 * math.pi * d ** 2 / 4)
     return cd / case.schiller_naumann_cd(reynolds)
@@ -218,6 +222,19 @@ def drag_domain(reynolds=10.0, cells_per_diameter=4, flow_units=4.0):
         lines.append((width, upstream, downstream, ratio))
         print(f"  drag Re {reynolds:g}, {cells_per_diameter} cells/D, box {width:g} D, inlet {upstream:g} D, "
               f"outflow {downstream:g} D: Cd/SN {ratio:.4f} ({time.perf_counter() - started:.0f} s)", flush=True)
+    return lines
+
+
+def drag_step(reynolds=10.0, cells_per_diameter=4, fractions=(1.0, 0.5, 0.25), flow_units=4.0):
+    """Cd / Schiller-Naumann in the converged domain with every step a fraction of the stable one."""
+    lines = []
+    for fraction in fractions:
+        started = time.perf_counter()
+        ratio = _drag(reynolds, cells_per_diameter, upstream_diameters=SERIES_INLET_D, flow_units=flow_units,
+                      dt_fraction=fraction)
+        lines.append((fraction, ratio))
+        print(f"  drag Re {reynolds:g}, {cells_per_diameter} cells/D, step {fraction:g} x the stable one: "
+              f"Cd/SN {ratio:.4f} ({time.perf_counter() - started:.0f} s)", flush=True)
     return lines
 
 
@@ -271,10 +288,11 @@ def verdict(row):
     return order, converged, against
 
 
-def print_table(rows, domain, elapsed_s):
-    print()
-    print("| case | reference | grid series | observed order | converged (Richardson) | against data | tolerance and its reason |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+def print_table(rows, domain, steps, elapsed_s):
+    if rows:
+        print()
+        print("| case | reference | grid series | observed order | converged (Richardson) | against data | tolerance and its reason |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         order, converged, against = verdict(row)
         series = ", ".join(f"{g}: {v:.4g}" for g, v in zip(row["grids"], row["values"]))
@@ -288,13 +306,20 @@ def print_table(rows, domain, elapsed_s):
         for reynolds, n, lines in domain:
             for width, upstream, downstream, ratio in lines:
                 print(f"| {reynolds:g} | {n} | {width:g} D | {upstream:g} D | {downstream:g} D | {ratio:.4f} |")
+    if steps:
+        print()
+        print("| Re | cells/D | step / the stable step | Cd / SN |")
+        print("| --- | --- | --- | --- |")
+        for fraction, ratio in steps:
+            print(f"| 10 | 4 | {fraction:g} | {ratio:.4f} |")
     print()
     print(f"took {elapsed_s / 60:.1f} min; load average {os.getloadavg()[0]:.2f}; "
           f"one-core copy bandwidth {copy_bandwidth_gb_s():.1f} GB/s")
 
 
 CAVITY_GRIDS = {100: (16, 24, 36), 400: (24, 32, 48, 64), 1000: (32, 48, 64, 96)}
-CASES = ("dam_break", "cavity100", "cavity400", "cavity1000", "drag10", "drag100", "drag1", "drag_domain")
+CASES = ("dam_break", "cavity100", "cavity400", "cavity1000", "drag10", "drag100", "drag1", "drag_domain",
+         "drag_step")
 
 
 def main(argv):
@@ -306,7 +331,7 @@ def main(argv):
         parser.error(f"unknown case {unknown[0]!r}: choose from {', '.join(CASES)}")
     args.cases = args.cases or list(CASES)
     started = time.perf_counter()
-    rows, domain = [], []
+    rows, domain, steps = [], [], []
     for name in args.cases:
         print(f"{name} ...", flush=True)
         if name == "dam_break":
@@ -324,7 +349,9 @@ def main(argv):
             domain.append((10.0, 4, drag_domain(10.0, 4, 4.0)))
             domain.append((100.0, 4, drag_domain(100.0, 4, 6.0)))
             domain.append((1.0, 3, drag_domain(1.0, 3, 4.0)))
-    print_table(rows, domain, time.perf_counter() - started)
+        elif name == "drag_step":
+            steps = drag_step()
+    print_table(rows, domain, steps, time.perf_counter() - started)
 
 
 if __name__ == "__main__":
