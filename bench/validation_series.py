@@ -16,7 +16,7 @@ and no estimate are given: the series is not in its asymptotic range and says so
 estimate, its grid convergence index (GCI, Roache 1998): 1.25 |f3 - f2| / ((h2/h3)^p - 1).  With four
 grids or more the order is also taken on the coarser triplet; where the two differ by more than a
 factor 1.5, an estimate outside the band is reported as not yet asymptotic, not as a method that
-converges elsewhere.
+converges elsewhere; so is one whose GCI reaches the reference.
 
 Not run here (see docs/validation.md): the settling sphere (ten Cate E1/E4, coupled with YADE:
 bench/settling_terminal_velocity.py gives its series).
@@ -276,13 +276,14 @@ def verdict(row):
         against = (f"converged value {'inside' if inside else 'OUTSIDE'} the band ({estimate - reference:+.3g}"
                    f"{' = ' + format(100 * (estimate - reference) / abs(reference), '+.1f') + ' %' if row['relative'] else ''}); "
                    f"{path}")
-        if not inside and abs(estimate - reference) <= gci:
+        within_gci = abs(estimate - reference) <= gci
+        if not inside and within_gci:
             against += "; the reference lies within the estimate's GCI"
         if not settled:
             against += (f"; the two finest triplets' orders differ ({p:.2f} against {p_coarser:.2f}): "
                         f"not yet in the asymptotic range; finest {finest:.4g} "
                         f"{'inside' if abs(finest - reference) <= band else 'OUTSIDE'} the band")
-        elif not inside:
+        elif not inside and not within_gci:
             against += ": the method converges to something other than the reference"
     order = "-" if p is None else f"{p:.2f}" + ("" if p_coarser is None else f" (coarser triplet {p_coarser:.2f})")
     return order, converged, against
