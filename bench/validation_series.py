@@ -318,7 +318,7 @@ def print_table(rows, domain, steps, elapsed_s):
           f"one-core copy bandwidth {copy_bandwidth_gb_s():.1f} GB/s")
 
 
-CAVITY_GRIDS = {100: (16, 24, 36), 400: (24, 32, 48, 64), 1000: (32, 48, 64, 96)}
+CAVITY_GRIDS = {100: (16, 24, 36), 400: (24, 32, 48, 64), 1000: (32, 48, 64, 96, 128)}
 CASES = ("dam_break", "cavity100", "cavity400", "cavity1000", "drag10", "drag100", "drag1", "drag_domain",
          "drag_step")
 
