@@ -28,8 +28,8 @@ the sum is sum_f rho_f b_f u^n / dt, the momentum the forcing removes per step: 
 Third term: the fluid's momentum on a face is (1 - alpha_f) rho_fluid,f u, so the rest of the
 face's momentum change over the step, s_f (u^{n+1} - u^n), is the solid's; the first term
 books b_f rho_f of it.  The two differ only on partly solid faces of a body whose density
-differs from the fluid's, in unsteady flow: without it a block at 2650 kg/m^3 pushed through
-water booked 19 % more impulse than the water gained (tests/fluid/test_solid_force.py).
+differs from the fluid's, in unsteady flow (tests/fluid/test_solid_force.py: a gravel block
+pushed through water balances the water's momentum with it, not without).
 
 Fourth term (moving bodies): between two steps the body's share of a face changes; the fluid it
 newly covers had the face's velocity u^n, not the body's, and the forcing sets it to u_s,f
@@ -38,9 +38,8 @@ had given it.  Counting both as exchanged with the body is the discrete form of 
 change of the fluid momentum inside the body (Kempe & Froehlich 2012, J. Comput. Phys. 231,
 3663: there rho_f d/dt of the integral of u over the particle, here the covered and uncovered
 shares of each face).  It vanishes for a fixed body, for rigid co-motion (u^n = u_s) and at rest.
-Measured on ten Cate's E4 settling sphere (tests/cases/test_settling.py) at 4 cells per
-diameter, with the mixture density advected as the solver then did: peak speed +11.7 % without
-it, -2.1 % with it (forcing on the full sphere).
+Without it ten Cate's E4 settling sphere (tests/cases/test_settling.py) settles too fast, by the
+order of 10 % at 4 cells per diameter (forcing on the full sphere).
 
 Hydrodynamic body: forcing every face the body touches, with the face mean of the cells'
 fractions, makes it act larger than it is (at 8 cells per diameter, Cd 1.12 x and 1.28 x

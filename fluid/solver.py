@@ -46,11 +46,10 @@ advects the fluid phases' face density and adds the solid's excess e_f = rho_f -
 back unmoved, so rho_f* = A(rho_fluid) + e_f and (rho u)* = A(rho_fluid u) + e_f u.  (A solid
 lighter than the fluid around it has no excess, e_f = 0, and is advected with the mixture, which
 keeps every face density positive however the fluid phases move.)  Advecting
-the mixture instead smears a heavy body's density onto the fluid faces ahead of it, and the next
-step, which takes the densities from the body's new position, keeps their velocity but not
-their mass: a block at 2650 kg/m^3 pushed at constant speed then gave the water 9 % more
-momentum than the same block at the water's density, and its exchanged momentum did not
-balance the water's (tests/fluid/test_solid_force.py).
+the mixture instead would smear a heavy body's density onto the fluid faces ahead of it, and the
+next step, which takes the densities from the body's new position, would keep their velocity but
+not their mass: the water would gain momentum from the body's density, which its equations do
+not contain (tests/fluid/test_solid_force.py holds both to the neutral body's).
 Forcing before the accelerations rather than overriding the predicted velocity is what makes
 the still-water state exact: an override would leave the pressure inside a solid undetermined
 by the momentum equation (an undamped mode), and an RK-stage forcing term would relax a moving

@@ -60,12 +60,9 @@ def _check_energy_budget(out_dir, params, summary, drop_m):
 
 
 def test_e4_coarse(tmp_path):
-    """4 cells per diameter (28 x 28 x 44 cells; about 30 s).  Measured 0.1239 m/s (-3.2 %).
-    With the mixture density advected (the sphere's excess smeared onto the liquid's faces, before
-    fluid/solver.py kept it in place) it was 0.1253 (-2.1 %), and with that advection: without
-    the covered/uncovered face momentum in the force (fluid/solid_force.py) 0.143 (+11.7 %), with
-    the stress on the solid's volume alone 0.193 (+51 %); forcing the retracted sphere r - 0.3 h
-    (coupling/loop.py) 0.1384 (+8.2 %).
+    """4 cells per diameter (28 x 28 x 44 cells; about 30 s).  Measured 0.1239 m/s (-3.2 %)
+    at the case's coupling step (the 0.01 s cap here; the result moves with the step:
+    docs/validation.md).
     Tolerance 15 %: immersed-boundary
     methods of this kind carry a drag error of order h/D in the effective diameter (Breugem
     2012, J. Comput. Phys. 231, 4469: without correction ~ +-10 % at D/h = 4-8), and the
@@ -77,9 +74,8 @@ def test_e4_coarse(tmp_path):
 @pytest.mark.slow
 def test_e4_eight_cells_per_diameter(tmp_path):
     """The brief's run: 8 cells per diameter (56 x 56 x 88 cells; about 4 min on one core).
-    Measured max |w| 0.1269 m/s (-0.8 %); with the mixture density advected 0.1285 (+0.4 %),
-    and with that advection: before the covered/uncovered face momentum 0.1436 (+12.2 %);
-    forcing the retracted sphere r - 0.3 h 0.1360 (+6.2 %).
+    Measured max |w| 0.1269 m/s (-0.8 %) at the case's step (docs/validation.md: the result
+    moves with the step).
     Tolerance 7 %: ten Cate's own lattice-Boltzmann runs were within a few % at this resolution
     (8 nodes per diameter is their middle resolution), and their experimental spread is ~2 %."""
     w_max = _max_settling_speed(tmp_path, ["grid.cells_per_diameter=8"])

@@ -107,10 +107,9 @@ def test_moving_body_momentum_balances_the_fluid_over_a_run(rho_solid):
     departs from the cells' by O(dt div u) and the next step takes the cells' again.  It is
     first order in dt; a missing or wrong exchange term is not (it does not shrink with dt).
     Measured imbalance at dt = 0.02, 0.01, 0.005, 0.0025 s (U dt / h = 0.1 .. 0.0125):
-    neutral 7.6e-3, 3.4e-3, 1.8e-3, 7.8e-4; gravel 7.4e-3, 3.4e-3, 1.8e-3, 8.0e-4.  Before the
-    solid's excess density was kept out of the advection and its share of the face momentum
-    booked (fluid/solver.py, fluid/solid_force.py), the gravel block's was 3.4e-2, 5.2e-2 and
-    6.3e-2 at 0.01, 0.005, 0.0025 s: it did not fall with dt.  Without the covered/uncovered-
+    neutral 7.6e-3, 3.4e-3, 1.8e-3, 7.8e-4; gravel 7.4e-3, 3.4e-3, 1.8e-3, 8.0e-4.  Without the
+    solid share's term or with the solid's excess advected (fluid/solid_force.py,
+    fluid/solver.py) the gravel block's does not fall with dt.  Without the covered/uncovered-
     share term the neutral block's is -3.1e-2 at 0.01 s and +2.4e-2 at 0.005 s.  Required: at
     dt = 0.005 s below 2.5e-3 (1.4 x the measured), the ratio of the imbalances at 0.01 and
     0.005 s in [1.6, 2.4] (first order: 2), and, for the neutral block, without the share term
@@ -131,8 +130,8 @@ def test_water_pushed_by_a_body_does_not_see_its_density():
     water outside must gain the same momentum.  What is left is the solid share's inertia in
     the projection's 1 / rho weighting on partly solid faces, first order in dt like the
     forcing split.  Measured difference of the outside momenta (gravel / neutral - 1): +0.92 %
-    at dt = 0.01 s, +0.52 % at 0.005 s; with the mixture density advected (the solid's mass
-    smeared onto the faces ahead of it) it was +9.2 % at 0.005 s.  Required: below 1 % at
+    at dt = 0.01 s, +0.52 % at 0.005 s; advecting the solid's excess with the water smears its
+    mass onto the faces ahead of it, about +9 %.  Required: below 1 % at
     0.005 s (2 x the measured), and smaller than at 0.01 s."""
     differences = []
     for dt_s in (0.01, 0.005):

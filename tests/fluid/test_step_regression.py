@@ -1,7 +1,5 @@
 """The step stays bit for bit: two short runs that touch every stage (tests/fluid/step_reference.py)
-against the fields of tests/fluid/data/step_reference.npz (one numba thread), last rewritten when
-the solid's excess density was kept out of the momentum advection and its share of the face
-momentum booked in the solid force (run A changed; run B, water alone, did not).  A change that
+against the fields of tests/fluid/data/step_reference.npz (one numba thread).  A change that
 alters any kernel's arithmetic fails here; one that is meant to must say so and rewrite the file
 (`python3 tests/fluid/step_reference.py tests/fluid/data/step_reference.npz`)."""
 from pathlib import Path
